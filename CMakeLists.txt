@@ -1,0 +1,63 @@
+cmake_minimum_required(VERSION 3.16)
+project(modex)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(catkin REQUIRED COMPONENTS
+  roscpp message_generation std_msgs std_srvs sensor_msgs geometry_msgs
+  visualization_msgs rosgraph_msgs tf2_ros)
+find_package(mujoco REQUIRED)
+find_package(Eigen3 REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(urdfdom REQUIRED)
+
+add_message_files(FILES HandState.msg HandCommand.msg)
+add_service_files(FILES GetHandInfo.srv ResetHand.srv StepHand.srv SetActuatorFault.srv)
+generate_messages(DEPENDENCIES std_msgs geometry_msgs)
+
+catkin_package(
+  INCLUDE_DIRS include
+  LIBRARIES modex_core
+  CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs sensor_msgs geometry_msgs
+                 visualization_msgs rosgraph_msgs tf2_ros)
+
+# --- core: plain C++17, no ROS header (hand descriptions, MuJoCo, kinematics) ---
+add_library(modex_core
+  src/core/hand_description.cpp
+  src/core/sim_hand.cpp
+  src/core/urdf_kinematics.cpp
+  src/core/random_drive.cpp)
+target_include_directories(modex_core PUBLIC include ${EIGEN3_INCLUDE_DIR} ${urdfdom_INCLUDE_DIRS})
+target_link_libraries(modex_core PUBLIC mujoco::mujoco yaml-cpp ${urdfdom_LIBRARIES})
+target_compile_definitions(modex_core PRIVATE MODEX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_options(modex_core PRIVATE -Wall -Wextra)
+
+# --- the command-line tool: `rosrun modex modex <subcommand>`, no ROS master needed ---
+add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp)
+set_target_properties(modex_cli PROPERTIES OUTPUT_NAME modex)
+target_link_libraries(modex_cli modex_core)
+
+# --- ROS nodes: thin adapters from topics and services to the core ---
+add_library(modex_ros src/nodes/ros_conversions.cpp)
+target_include_directories(modex_ros PUBLIC include ${catkin_INCLUDE_DIRS})
+target_link_libraries(modex_ros modex_core ${catkin_LIBRARIES})
+add_dependencies(modex_ros ${PROJECT_NAME}_generate_messages_cpp)
+
+foreach(node sim_hand_node random_driver_node)
+  add_executable(${node} src/nodes/${node}.cpp)
+  target_link_libraries(${node} modex_ros)
+endforeach()
+
+if(CATKIN_ENABLE_TESTING)
+  find_package(rostest REQUIRED)
+  catkin_add_gtest(test_hand_models test/test_hand_models.cpp)
+  target_link_libraries(test_hand_models modex_core)
+  catkin_add_gtest(test_sim_hand test/test_sim_hand.cpp)
+  target_link_libraries(test_sim_hand modex_core)
+  add_rostest_gtest(test_sim_hand_node test/sim_hand_node.test test/test_sim_hand_node.cpp)
+  target_link_libraries(test_sim_hand_node modex_ros ${GTEST_LIBRARIES})
+endif()

@@ -1,0 +1,18 @@
+# MyoHand, a musculoskeletal right hand: the single source of this hand's facts.
+# 23 joints driven by 39 muscles (antagonist pairs) on tendons: over-actuated.
+name: myohand
+description: MyoHand-style musculoskeletal hand (right), 39 muscles on tendons, over-actuated
+mjcf: models/myohand/myohand.xml
+urdf: models/myohand/myohand.urdf
+hand_frame: forearm
+dims: {state: 15, action: 39, joints: 23}
+actuators: [ECRL, ECRB, ECU, FCR, FCU, PL, PT, PQ,
+            FDS2, FDS3, FDS4, FDS5, FDP2, FDP3, FDP4, FDP5,
+            EDC2, EDC3, EDC4, EDC5, EDM, EIP, EPL, EPB, FPL, APL, OP,
+            RI2, LU_RB2, UI_UB2, RI3, LU_RB3, UI_UB3, RI4, LU_RB4, UI_UB4, RI5, LU_RB5, UI_UB5]
+fingertips: [THtip, IFtip, MFtip, RFtip, LFtip]
+finger_labels: [thumb, index, middle, ring, little]
+# MyoSuite's map from a normalised action a to a muscle activation: 1 / (1 + exp(-5 (a - 0.5)))
+action_map: myosuite_sigmoid
+skip_frames: {quasi_static: 100, sequential: 5}
+success_threshold_m: 0.0125

@@ -1,0 +1,25 @@
+// Drives a simulated hand with uniform random actions and measures what a
+// user checks first: does it stay stable, and how far do the fingertips reach.
+#pragma once
+#include <Eigen/Core>
+
+#include "modex/core/sim_hand.h"
+
+namespace modex {
+
+struct RandomDriveReport {
+  double sim_seconds = 0;
+  long control_steps = 0;
+  bool all_finite = true;
+  int instabilities = 0;                 // MuJoCo's bad-acceleration resets
+  double max_fingertip_speed = 0;        // m/s, over all fingertips
+  double max_fingertip_distance = 0;     // m, from the hand frame's origin
+  double max_joint_limit_violation = 0;  // rad, how far any joint went past its range
+  Eigen::MatrixXd fingertip_min, fingertip_max;  // [fingers x 3], hand frame
+  Eigen::VectorXd extent() const;        // per fingertip: diagonal of its bounding box
+};
+
+// Holds each random action for the setting's skip frames until sim_seconds pass.
+RandomDriveReport driveRandomly(SimHand& hand, Setting setting, double sim_seconds);
+
+}  // namespace modex

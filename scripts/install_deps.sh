@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Installs every Debian package MoDex ROS needs to build, test and run.
+# Idempotent: a second run installs nothing new.
+set -euo pipefail
+SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+PACKAGES=(
+  # build tools and ROS 1 (Debian bookworm packages ROS 1 itself; there is no /opt/ros)
+  build-essential cmake catkin ros-core-dev ros-message-generation ros-message-runtime
+  libroscpp-dev librosbag-dev libtf2-ros-dev libtf2-eigen-dev liburdf-dev librostest-dev
+  python3-rostest python3-rosbag python3-rosservice python3-roslaunch python3-rosmaster
+  python3-rostopic python3-catkin-pkg
+  ros-robot-state-publisher rviz
+  libsensor-msgs-dev libgeometry-msgs-dev libvisualization-msgs-dev libstd-srvs-dev
+  libdiagnostic-msgs-dev libros-rosgraph-msgs-dev libstd-msgs-dev
+  # simulation: MuJoCo 2.2.2 and what its CMake config needs but does not pull in
+  libmujoco-dev libqhull-dev libgl-dev
+  # numerics; OpenBLAS replaces the reference BLAS that libtorch would otherwise link
+  libeigen3-dev libyaml-cpp-dev libopenblas0-pthread
+  libgtest-dev
+)
+if ! dpkg -s "${PACKAGES[@]}" >/dev/null 2>&1; then
+  $SUDO apt-get update
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y --no-install-recommends "${PACKAGES[@]}"
+fi

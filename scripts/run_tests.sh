@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# The README's test command: set up, build, run every gtest and rostest, and
+# fail when any test failed or when no test ran at all.
+set -euo pipefail
+bash "$(dirname "$0")/setup.sh"
+source "$(dirname "$0")/common.sh"
+modex_source_ws
+cd "$MODEX_WS"
+python3 "$MODEX_SRC/scripts/generate_hand_models.py" --check
+rm -rf build/test_results/modex
+# run_tests exits 0 even when tests fail: the verdict is catkin_test_results'
+catkin_make run_tests_modex -DPYTHON_EXECUTABLE=/usr/bin/python3 -j"$(nproc)" || true
+results="build/test_results/modex"
+count=$(find "$results" -name '*.xml' 2>/dev/null | wc -l)
+if [ "$count" -eq 0 ]; then
+  echo "run_tests: no test result files in $MODEX_WS/$results: no test ran" >&2
+  exit 1
+fi
+summary=$(catkin_test_results "$results") && status=0 || status=$?
+echo "$summary"
+# a plain closing line: N passed, N failed
+python3 - "$results" <<'PY'
+import sys, glob, xml.etree.ElementTree as ET
+tests = failures = errors = skipped = 0
+for f in glob.glob(sys.argv[1] + "/**/*.xml", recursive=True):
+    root = ET.parse(f).getroot()
+    suites = [root] if root.tag == "testsuite" else root.findall("testsuite")
+    for s in suites:
+        tests += int(s.get("tests", 0)); failures += int(s.get("failures", 0))
+        errors += int(s.get("errors", 0)); skipped += int(s.get("skipped", s.get("disabled", 0)) or 0)
+if tests == 0:
+    print("run_tests: the result files hold no test cases", file=sys.stderr); sys.exit(1)
+bad = failures + errors
+print("%d passed, %d failed, %d skipped" % (tests - bad - skipped, bad, skipped))
+PY
+exit "$status"

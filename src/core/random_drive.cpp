@@ -1,0 +1,51 @@
+#include "modex/core/random_drive.h"
+
+#include <cmath>
+
+namespace modex {
+
+Eigen::VectorXd RandomDriveReport::extent() const {
+  return (fingertip_max - fingertip_min).rowwise().norm();
+}
+
+RandomDriveReport driveRandomly(SimHand& hand, Setting setting, double sim_seconds) {
+  const int fingers = hand.stateDim() / 3;
+  RandomDriveReport r;
+  r.fingertip_min = Eigen::MatrixXd::Constant(fingers, 3, INFINITY);
+  r.fingertip_max = Eigen::MatrixXd::Constant(fingers, 3, -INFINITY);
+  const double t0 = hand.time();
+  Eigen::VectorXd prev = hand.fingertips(), tips;
+  while (hand.time() - t0 < sim_seconds) {
+    hand.setAction(hand.randomAction());
+    const double before = hand.time();
+    hand.controlStep(setting);
+    hand.fingertips(&tips);
+    ++r.control_steps;
+    if (!tips.allFinite()) {
+      r.all_finite = false;
+      break;
+    }
+    const double dt = hand.time() - before;
+    for (int k = 0; k < fingers; ++k) {
+      const Eigen::Vector3d p = tips.segment<3>(3 * k);
+      r.max_fingertip_speed = std::max(r.max_fingertip_speed, (p - prev.segment<3>(3 * k)).norm() / dt);
+      r.max_fingertip_distance = std::max(r.max_fingertip_distance, p.norm());
+      r.fingertip_min.row(k) = r.fingertip_min.row(k).cwiseMin(p.transpose());
+      r.fingertip_max.row(k) = r.fingertip_max.row(k).cwiseMax(p.transpose());
+    }
+    prev = tips;
+    const mjModel* m = hand.model().mj();
+    const mjData* d = hand.mjdata();
+    for (int j = 0; j < m->njnt; ++j) {
+      if (!m->jnt_limited[j]) continue;
+      const double q = d->qpos[m->jnt_qposadr[j]];
+      const double past = std::max(m->jnt_range[2 * j] - q, q - m->jnt_range[2 * j + 1]);
+      r.max_joint_limit_violation = std::max(r.max_joint_limit_violation, past);
+    }
+  }
+  r.sim_seconds = hand.time() - t0;
+  r.instabilities = hand.instabilityCount();
+  return r;
+}
+
+}  // namespace modex

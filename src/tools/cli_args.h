@@ -1,0 +1,50 @@
+// Tiny argument reader for the modex tool: positional words and --key value pairs.
+#pragma once
+#include <map>
+#include <string>
+#include <vector>
+
+#include "modex/core/error.h"
+
+namespace modex::cli {
+
+struct Args {
+  std::vector<std::string> words;
+  std::map<std::string, std::string> options;
+
+  Args(int argc, char** argv, int first) {
+    for (int i = first; i < argc; ++i) {
+      std::string a = argv[i];
+      if (a.rfind("--", 0) == 0) {
+        const auto eq = a.find('=');
+        if (eq != std::string::npos) {
+          options[a.substr(2, eq - 2)] = a.substr(eq + 1);
+        } else if (i + 1 < argc && std::string(argv[i + 1]).rfind("--", 0) != 0) {
+          options[a.substr(2)] = argv[++i];
+        } else {
+          options[a.substr(2)] = "true";
+        }
+      } else {
+        words.push_back(a);
+      }
+    }
+  }
+  std::string get(const std::string& key, const std::string& fallback) const {
+    const auto it = options.find(key);
+    return it == options.end() ? fallback : it->second;
+  }
+  double number(const std::string& key, double fallback) const {
+    const auto it = options.find(key);
+    if (it == options.end()) return fallback;
+    try {
+      size_t used = 0;
+      const double v = std::stod(it->second, &used);
+      if (used != it->second.size()) throw std::invalid_argument("trailing");
+      return v;
+    } catch (const std::exception&) {
+      throw Error("option --" + key + " expects a number, got '" + it->second + "'");
+    }
+  }
+};
+
+}  // namespace modex::cli

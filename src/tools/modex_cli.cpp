@@ -1,0 +1,75 @@
+// `rosrun modex modex <subcommand>`: the work that needs no ROS master.
+#include <cstdio>
+#include <iostream>
+
+#include "cli_args.h"
+#include "modex/core/random_drive.h"
+#include "modex/core/sim_hand.h"
+
+namespace modex::cli {
+int benchSim(const Args& args);
+
+namespace {
+
+const char* kUsage =
+    "usage: modex <subcommand> [options]\n"
+    "  hands                         list the known hands and their dimensions\n"
+    "  check <hand> [--seconds S] [--setting quasi_static|sequential]\n"
+    "                                drive the simulated hand randomly; report stability and workspace\n"
+    "  bench sim [--hand H|all] [--steps N] [--repeats R] [--setting S]\n"
+    "                                mj_step/s: raw MuJoCo loop against the sim node's stepping path\n";
+
+int hands() {
+  for (const auto& name : knownHands()) {
+    const auto d = loadHand(name);
+    const auto m = SimModel::load(d);
+    std::printf("%-8s state=%d action=%d joints=%d fingertips=%zu skip_frames(quasi_static=%d sequential=%d) "
+                "threshold_cm=%.2f timestep=%g  %s\n",
+                name.c_str(), d.state_dim, d.action_dim, d.joint_dim, d.fingertips.size(),
+                d.skip_frames_quasi_static, d.skip_frames_sequential, 100 * d.success_threshold_m, m->timestep(),
+                d.description.c_str());
+  }
+  return 0;
+}
+
+int check(const Args& args) {
+  if (args.words.size() < 2) throw Error("check needs a hand name; known hands: see `modex hands`");
+  SimHand hand(loadHand(args.words[1]));
+  hand.reset(static_cast<std::uint64_t>(args.number("seed", 1)));
+  const Setting setting = parseSetting(args.get("setting", "sequential"));
+  const auto r = driveRandomly(hand, setting, args.number("seconds", 60));
+  std::printf("check hand=%s setting=%s sim_seconds=%.1f control_steps=%ld finite=%d instabilities=%d "
+              "max_tip_speed=%.3f m/s max_tip_distance=%.3f m max_joint_limit_violation=%.3f rad\n",
+              args.words[1].c_str(), settingName(setting).c_str(), r.sim_seconds, r.control_steps, r.all_finite,
+              r.instabilities, r.max_fingertip_speed, r.max_fingertip_distance, r.max_joint_limit_violation);
+  const auto ext = r.extent();
+  for (int k = 0; k < ext.size(); ++k) {
+    std::printf("  %-18s extent=%.3f m  x[%+.3f %+.3f] y[%+.3f %+.3f] z[%+.3f %+.3f]\n",
+                hand.description().fingertips[k].c_str(), ext[k], r.fingertip_min(k, 0), r.fingertip_max(k, 0),
+                r.fingertip_min(k, 1), r.fingertip_max(k, 1), r.fingertip_min(k, 2), r.fingertip_max(k, 2));
+  }
+  return r.all_finite && r.instabilities == 0 ? 0 : 1;
+}
+
+}  // namespace
+}  // namespace modex::cli
+
+int main(int argc, char** argv) {
+  using namespace modex::cli;
+  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
+    std::fputs(kUsage, argc < 2 ? stderr : stdout);
+    return argc < 2 ? 2 : 0;
+  }
+  try {
+    const std::string cmd = argv[1];
+    Args args(argc, argv, 1);
+    if (cmd == "hands") return hands();
+    if (cmd == "check") return check(args);
+    if (cmd == "bench" && args.words.size() >= 2 && args.words[1] == "sim") return benchSim(args);
+    std::fprintf(stderr, "modex: unknown subcommand '%s'\n%s", cmd.c_str(), kUsage);
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "modex: error: %s\n", e.what());
+    return 1;
+  }
+}
