@@ -121,8 +121,7 @@ TEST(SimHandNode, LockstepEpisodesAreExactlyRepeatable) {
 }
 
 TEST(SimHandNode, LockstepQuasiStaticStepHoldsTheActionLonger) {
-  modex::ResetHand r;
-  call("/ls/reset", r);
+  modex::ResetHand r = call<modex::ResetHand>("/ls/reset");
   std::vector<double> a(39, 0.0);
   const auto qs = step(a, 1, "quasi_static");
   ASSERT_TRUE(qs.response.success);
