@@ -101,7 +101,7 @@ class Hand:
                '  <size nconmax="400" njmax="1600" nstack="1000000"/>',
                '  <visual><global offwidth="800" offheight="800"/></visual>',
                '  <default>',
-               '    <joint %s/>' % self.joint_defaults,
+               '    <joint solreflimit="0.004 1" %s/>' % self.joint_defaults,
                '    <geom condim="3" friction="1 0.005 0.0001" solref="0.01 1" rgba="0.75 0.75 0.78 1"/>',
                '    <site size="0.004" rgba="1 0.2 0.2 1"/>',
                self.actuator_defaults,
@@ -304,7 +304,7 @@ def robotiq():
     # order the actuators: palm scissors first, then the fingers' hinges
     scissors = [a for a in acts if "scissor" in a]
     hinges = [a for a in acts if "scissor" not in a]
-    palm = Body("palm", (0, 0, 0), geoms=[box((0, -0.03, 0), (0.06, 0.045, 0.06), 1.25)], children=[f1, f2, mid])
+    palm = Body("palm", (0, 0, 0), geoms=[box((0, -0.02, 0), (0.05, 0.035, 0.05), 1.25)], children=[f1, f2, mid])
     return Hand("robotiq", palm, "palm", scissors + hinges, 'damping="0.08" armature="0.001" frictionloss="0.001"')
 
 

@@ -115,7 +115,7 @@ TEST_P(EachHand, StableUnderRandomActionsWithARealisticWorkspace) {
     SCOPED_TRACE(settingName(setting));
     EXPECT_TRUE(r.all_finite);
     EXPECT_EQ(r.instabilities, 0);
-    EXPECT_LT(r.max_joint_limit_violation, 0.2);
+    EXPECT_LT(r.max_joint_limit_violation, 0.1);
     EXPECT_LT(r.max_fingertip_speed, 10.0);     // m/s: fast for a finger, far below an explosion
     EXPECT_LT(r.max_fingertip_distance, 0.5);   // m from the hand frame
     const Eigen::VectorXd extent = r.extent();

@@ -5,7 +5,7 @@
   <size nconmax="400" njmax="1600" nstack="1000000"/>
   <visual><global offwidth="800" offheight="800"/></visual>
   <default>
-    <joint damping="0.05" armature="0.0005" stiffness="0.05" limited="true"/>
+    <joint solreflimit="0.004 1" damping="0.05" armature="0.0005" stiffness="0.05" limited="true"/>
     <geom condim="3" friction="1 0.005 0.0001" solref="0.01 1" rgba="0.75 0.75 0.78 1"/>
     <site size="0.004" rgba="1 0.2 0.2 1"/>
   </default>

@@ -4,7 +4,7 @@
   <material name="hand"><color rgba="0.75 0.75 0.78 1"/></material>
   <material name="tip"><color rgba="1 0.2 0.2 1"/></material>
   <link name="palm">
-    <visual><origin xyz="0 -0.03 0" rpy="0 0 0"/><geometry><box size="0.12 0.09 0.12"/></geometry><material name="hand"/></visual>
+    <visual><origin xyz="0 -0.02 0" rpy="0 0 0"/><geometry><box size="0.1 0.07 0.1"/></geometry><material name="hand"/></visual>
   </link>
   <joint name="finger_1_scissor" type="revolute"><parent link="palm"/><child link="finger_1_link_0"/><origin xyz="-0.0455 0.0214 0.036" rpy="3.14159 0 1.5708"/><axis xyz="1 0 0"/><limit lower="-0.192" upper="0.1784" effort="10" velocity="10"/></joint>
   <link name="finger_1_link_0">

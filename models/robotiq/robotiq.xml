@@ -5,7 +5,7 @@
   <size nconmax="400" njmax="1600" nstack="1000000"/>
   <visual><global offwidth="800" offheight="800"/></visual>
   <default>
-    <joint damping="0.08" armature="0.001" frictionloss="0.001"/>
+    <joint solreflimit="0.004 1" damping="0.08" armature="0.001" frictionloss="0.001"/>
     <geom condim="3" friction="1 0.005 0.0001" solref="0.01 1" rgba="0.75 0.75 0.78 1"/>
     <site size="0.004" rgba="1 0.2 0.2 1"/>
   </default>
@@ -18,7 +18,7 @@
     <light pos="0.6 0.3 0.8" dir="-0.6 -0.3 -0.8" directional="true" diffuse="0.4 0.4 0.4"/>
     <geom name="floor" type="plane" pos="0 0 -0.35" size="1 1 0.05" material="grid" contype="0" conaffinity="0"/>
     <body name="palm" pos="0 0 0" quat="1 0 0 0">
-      <geom name="palm_g0" type="box" mass="1.25" contype="1024" conaffinity="0" pos="0 -0.03 0" size="0.06 0.045 0.06"/>
+      <geom name="palm_g0" type="box" mass="1.25" contype="1024" conaffinity="0" pos="0 -0.02 0" size="0.05 0.035 0.05"/>
       <body name="finger_1_link_0" pos="-0.0455 0.0214 0.036" quat="0 0.707107 0.707107 0">
         <joint name="finger_1_scissor" axis="1 0 0" range="-0.192 0.1784"/>
         <geom name="finger_1_link_0_g0" type="box" mass="0.05" contype="1" conaffinity="1022" pos="0.01 0 0" size="0.01 0.01 0.012"/>

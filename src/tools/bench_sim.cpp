@@ -40,25 +40,35 @@ int benchSim(const Args& args) {
     const mjModel* m = model->mj();
     std::vector<double> raw_rate, node_rate;
     HandSnapshot snap;
-    for (int rep = 0; rep < repeats; ++rep) {
+    auto time_raw = [&](int rep) {
       raw.reset(rep);
-      auto t0 = std::chrono::steady_clock::now();
+      const auto t0 = std::chrono::steady_clock::now();
       for (int i = 0; i < control_steps; ++i) {
         std::copy(controls[i].begin(), controls[i].end(), raw.mjdata()->ctrl);
         for (int f = 0; f < frames; ++f) mj_step(m, raw.mjdata());
       }
-      auto t1 = std::chrono::steady_clock::now();
-      raw_rate.push_back(control_steps * frames / std::chrono::duration<double>(t1 - t0).count());
-
+      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      raw_rate.push_back(control_steps * frames / s);
+    };
+    auto time_node_path = [&](int rep) {
       node_path.reset(rep);
-      t0 = std::chrono::steady_clock::now();
+      const auto t0 = std::chrono::steady_clock::now();
       for (int i = 0; i < control_steps; ++i) {
         node_path.setAction(actions[i]);
         node_path.controlStep(setting);
         snap = node_path.snapshot();
       }
-      t1 = std::chrono::steady_clock::now();
-      node_rate.push_back(control_steps * frames / std::chrono::duration<double>(t1 - t0).count());
+      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      node_rate.push_back(control_steps * frames / s);
+    };
+    for (int rep = 0; rep < repeats; ++rep) {  // alternate the order: neither side always runs first
+      if (rep % 2 == 0) {
+        time_raw(rep);
+        time_node_path(rep);
+      } else {
+        time_node_path(rep);
+        time_raw(rep);
+      }
     }
     const double r = median(raw_rate), n = median(node_rate);
     std::printf("bench sim hand=%s setting=%s frames_per_step=%d raw_steps_per_s=%.0f node_steps_per_s=%.0f "

@@ -15,7 +15,7 @@
 
 namespace modex {
 
-class SimModel {
+class SimModel : public std::enable_shared_from_this<SimModel> {
  public:
   // Compiles the hand's MJCF and checks it against the YAML: counts, names,
   // hand frame. Throws modex::Error with the file and the mismatch.
