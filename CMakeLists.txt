@@ -9,43 +9,55 @@ endif()
 
 find_package(catkin REQUIRED COMPONENTS
   roscpp message_generation std_msgs std_srvs sensor_msgs geometry_msgs
-  visualization_msgs rosgraph_msgs tf2_ros)
+  visualization_msgs rosgraph_msgs tf2_ros rosbag)
 find_package(mujoco REQUIRED)
+find_package(Torch REQUIRED)
+find_package(nlohmann_json REQUIRED)
 find_package(Eigen3 REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(urdfdom REQUIRED)
 
-add_message_files(FILES HandState.msg HandCommand.msg)
+add_message_files(FILES HandState.msg HandCommand.msg Transition.msg)
 add_service_files(FILES GetHandInfo.srv ResetHand.srv StepHand.srv SetActuatorFault.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs)
 
 catkin_package(
   INCLUDE_DIRS include
-  LIBRARIES modex_core
+  LIBRARIES modex_core modex_learn modex_ros
   CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs sensor_msgs geometry_msgs
-                 visualization_msgs rosgraph_msgs tf2_ros)
+                 visualization_msgs rosgraph_msgs tf2_ros rosbag)
 
 # --- core: plain C++17, no ROS header (hand descriptions, MuJoCo, kinematics) ---
 add_library(modex_core
   src/core/hand_description.cpp
   src/core/sim_hand.cpp
   src/core/urdf_kinematics.cpp
-  src/core/random_drive.cpp)
+  src/core/random_drive.cpp
+  src/core/dataset.cpp
+  src/core/explore.cpp)
 target_include_directories(modex_core PUBLIC include ${EIGEN3_INCLUDE_DIR} ${urdfdom_INCLUDE_DIRS})
 target_link_libraries(modex_core PUBLIC mujoco::mujoco yaml-cpp ${urdfdom_LIBRARIES})
 target_compile_definitions(modex_core PRIVATE MODEX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(modex_core PRIVATE -Wall -Wextra)
 
-# --- the command-line tool: `rosrun modex modex <subcommand>`, no ROS master needed ---
-add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp)
-set_target_properties(modex_cli PROPERTIES OUTPUT_NAME modex)
-target_link_libraries(modex_cli modex_core)
+# --- learning: the networks (libtorch). Few translation units include torch: they build slowly ---
+add_library(modex_learn
+  src/learn/internal_model.cpp
+  src/learn/trainer.cpp)
+target_include_directories(modex_learn PUBLIC include)
+target_link_libraries(modex_learn PUBLIC modex_core ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json)
+target_compile_options(modex_learn PRIVATE -Wall)
 
-# --- ROS nodes: thin adapters from topics and services to the core ---
-add_library(modex_ros src/nodes/ros_conversions.cpp)
+# --- ROS side: message conversions and bag I/O, shared by the nodes and the tool ---
+add_library(modex_ros src/nodes/ros_conversions.cpp src/ros_io/transition_bag.cpp)
 target_include_directories(modex_ros PUBLIC include ${catkin_INCLUDE_DIRS})
 target_link_libraries(modex_ros modex_core ${catkin_LIBRARIES})
 add_dependencies(modex_ros ${PROJECT_NAME}_generate_messages_cpp)
+
+# --- the command-line tool: `rosrun modex modex <subcommand>`, no ROS master needed ---
+add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp src/tools/cmd_learn.cpp)
+set_target_properties(modex_cli PROPERTIES OUTPUT_NAME modex)
+target_link_libraries(modex_cli modex_ros modex_learn)
 
 foreach(node sim_hand_node random_driver_node)
   add_executable(${node} src/nodes/${node}.cpp)

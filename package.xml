@@ -21,6 +21,7 @@
   <depend>visualization_msgs</depend>
   <depend>rosgraph_msgs</depend>
   <depend>tf2_ros</depend>
+  <depend>rosbag</depend>
   <exec_depend>robot_state_publisher</exec_depend>
   <exec_depend>rviz</exec_depend>
   <test_depend>rostest</test_depend>

@@ -8,4 +8,4 @@ if [ ! -e "$MODEX_WS/src/modex" ] && [ "$MODEX_WS/src" != "$(dirname "$MODEX_SRC
 fi
 cd "$MODEX_WS"
 # catkin must run Debian's python3 (a pyenv shim cannot import catkin_pkg)
-catkin_make -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCMAKE_BUILD_TYPE=Release -j"$(nproc)" "$@"
+catkin_make -DPYTHON_EXECUTABLE=/usr/bin/python3 -DPython3_EXECUTABLE=/usr/bin/python3 -DCMAKE_BUILD_TYPE=Release -j"$(nproc)" "$@"

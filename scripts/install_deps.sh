@@ -15,7 +15,9 @@ PACKAGES=(
   # simulation: MuJoCo 2.2.2 and what its CMake config needs but does not pull in
   libmujoco-dev libqhull-dev libgl-dev
   # numerics; OpenBLAS replaces the reference BLAS that libtorch would otherwise link
-  libeigen3-dev libyaml-cpp-dev libopenblas0-pthread
+  libeigen3-dev libyaml-cpp-dev nlohmann-json3-dev libopenblas0-pthread
+  # the networks: libtorch (CPU); python3-matplotlib draws the docs' plots
+  libtorch-dev python3-matplotlib
   libgtest-dev
 )
 if ! dpkg -s "${PACKAGES[@]}" >/dev/null 2>&1; then

@@ -9,7 +9,7 @@ cd "$MODEX_WS"
 python3 "$MODEX_SRC/scripts/generate_hand_models.py" --check
 rm -rf build/test_results/modex
 # run_tests exits 0 even when tests fail: the verdict is catkin_test_results'
-catkin_make run_tests_modex -DPYTHON_EXECUTABLE=/usr/bin/python3 -j"$(nproc)" || true
+catkin_make run_tests_modex -DPYTHON_EXECUTABLE=/usr/bin/python3 -DPython3_EXECUTABLE=/usr/bin/python3 -j"$(nproc)" || true
 results="build/test_results/modex"
 count=$(find "$results" -name '*.xml' 2>/dev/null | wc -l)
 if [ "$count" -eq 0 ]; then

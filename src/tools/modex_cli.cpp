@@ -8,6 +8,11 @@
 
 namespace modex::cli {
 int benchSim(const Args& args);
+int benchTrain(const Args& args);
+int explore(const Args& args);
+int train(const Args& args);
+int model(const Args& args);
+int bag(const Args& args);
 
 namespace {
 
@@ -17,7 +22,17 @@ const char* kUsage =
     "  check <hand> [--seconds S] [--setting quasi_static|sequential]\n"
     "                                drive the simulated hand randomly; report stability and workspace\n"
     "  bench sim [--hand H|all] [--steps N] [--repeats R] [--setting S]\n"
-    "                                mj_step/s: raw MuJoCo loop against the sim node's stepping path\n";
+    "                                mj_step/s: raw MuJoCo loop against the sim node's stepping path\n"
+    "  explore --hand H --out data.bag [--setting S] [--transitions N] [--episode-length 50] [--seed K] [--threads 2]\n"
+    "                                random exploration, written as a bag of modex/Transition\n"
+    "  train --bags a.bag[,b.bag] --out model.modex [--kind forward|inverse] [--epochs N] [--hidden 256,256,256,256]\n"
+    "        [--lr 1e-4] [--batch 64] [--horizon S] [--discount 0.95] [--validation 0.1] [--patience 10]\n"
+    "        [--seed K] [--threads T] [--checkpoint path] [--resume false] [--recover true]\n"
+    "                                train a forward or inverse model; resumes from its checkpoint\n"
+    "  model info <file>             what a model file says about itself\n"
+    "  bag info <bag> | bag recover <bag> <out.bag>\n"
+    "  bench train [--hand H] [--setting S] [--transitions N] [--epochs E] [--threads T]\n"
+    "                                training throughput and held-out error\n";
 
 int hands() {
   for (const auto& name : knownHands()) {
@@ -66,6 +81,11 @@ int main(int argc, char** argv) {
     if (cmd == "hands") return hands();
     if (cmd == "check") return check(args);
     if (cmd == "bench" && args.words.size() >= 2 && args.words[1] == "sim") return benchSim(args);
+    if (cmd == "bench" && args.words.size() >= 2 && args.words[1] == "train") return benchTrain(args);
+    if (cmd == "explore") return explore(args);
+    if (cmd == "train") return train(args);
+    if (cmd == "model") return model(args);
+    if (cmd == "bag") return bag(args);
     std::fprintf(stderr, "modex: unknown subcommand '%s'\n%s", cmd.c_str(), kUsage);
     return 2;
   } catch (const std::exception& e) {

@@ -1,0 +1,435 @@
+#include "modex/learn/trainer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <numeric>
+#include <random>
+#include <sstream>
+
+#include "modex/core/error.h"
+
+namespace fs = std::filesystem;
+
+namespace modex::learn {
+
+// ------------------------------------------------------------------ config
+nlohmann::json TrainConfig::toJson() const {
+  return {{"kind", modelKindName(kind)},
+          {"hidden", hidden},
+          {"epochs", epochs},
+          {"batch_size", batch_size},
+          {"learning_rate", learning_rate},
+          {"horizon", horizon},
+          {"discount", discount},
+          {"validation_fraction", validation_fraction},
+          {"plateau_patience", plateau_patience},
+          {"plateau_factor", plateau_factor},
+          {"early_stop_patience", early_stop_patience},
+          {"seed", seed}};
+}
+
+TrainConfig TrainConfig::fromJson(const nlohmann::json& j) {
+  TrainConfig c;
+  if (j.contains("kind")) c.kind = parseModelKind(j["kind"].get<std::string>());
+  c.hidden = j.value("hidden", c.hidden);
+  c.epochs = j.value("epochs", c.epochs);
+  c.batch_size = j.value("batch_size", c.batch_size);
+  c.learning_rate = j.value("learning_rate", c.learning_rate);
+  c.horizon = j.value("horizon", c.horizon);
+  c.discount = j.value("discount", c.discount);
+  c.validation_fraction = j.value("validation_fraction", c.validation_fraction);
+  c.plateau_patience = j.value("plateau_patience", c.plateau_patience);
+  c.plateau_factor = j.value("plateau_factor", c.plateau_factor);
+  c.early_stop_patience = j.value("early_stop_patience", c.early_stop_patience);
+  c.seed = j.value("seed", c.seed);
+  return c;
+}
+
+void TrainConfig::validate() const {
+  auto require = [](bool ok, const std::string& what) {
+    if (!ok) throw Error("training configuration: " + what);
+  };
+  require(!hidden.empty(), "hidden must list at least one layer width");
+  for (int h : hidden) require(h > 0 && h <= 65536, "hidden widths must be in [1, 65536]");
+  require(epochs >= 1, "epochs must be >= 1");
+  require(batch_size >= 1, "batch_size must be >= 1");
+  require(learning_rate > 0 && std::isfinite(learning_rate), "learning_rate must be > 0");
+  require(horizon >= 0 && horizon <= 1000, "horizon must be in [0, 1000] (0: the setting's default)");
+  require(discount > 0 && discount <= 1, "discount must be in (0, 1]");
+  require(validation_fraction > 0 && validation_fraction < 1, "validation_fraction must be in (0, 1)");
+  require(plateau_factor > 0 && plateau_factor <= 1, "plateau_factor must be in (0, 1]");
+  require(threads >= 1, "threads must be >= 1");
+}
+
+// ------------------------------------------------------------------ data as tensors
+namespace {
+
+struct DataTensors {
+  torch::Tensor states_n, actions, next_n, next_m;  // next_m: next states in metres
+  torch::Tensor starts;                             // int64 rows where a window begins
+};
+
+DataTensors toTensors(const TransitionSet& d, const torch::Tensor& mean, const torch::Tensor& std_, int horizon) {
+  const auto n = static_cast<int64_t>(d.size());
+  DataTensors t;
+  auto from = [&](const std::vector<float>& v, int dim) {
+    return torch::from_blob(const_cast<float*>(v.data()), {n, dim}, torch::kFloat32).clone();
+  };
+  t.states_n = (from(d.states, d.state_dim) - mean) / std_;
+  t.next_m = from(d.next_states, d.state_dim);
+  t.next_n = (t.next_m - mean) / std_;
+  t.actions = from(d.actions, d.action_dim);
+  std::vector<int64_t> starts;
+  for (size_t s : windowStarts(d, horizon)) starts.push_back(static_cast<int64_t>(s));
+  t.starts = torch::tensor(starts, torch::kInt64);
+  return t;
+}
+
+torch::Tensor windowRows(const torch::Tensor& starts, int horizon) {
+  return starts.unsqueeze(1) + torch::arange(horizon, torch::kInt64).unsqueeze(0);  // [B, H]
+}
+
+torch::Tensor batchLoss(Mlp& net, ModelKind kind, const DataTensors& t, const torch::Tensor& idx, int horizon,
+                        double discount) {
+  if (kind == ModelKind::kInverse) {
+    const torch::Tensor x = torch::cat({t.states_n.index_select(0, idx), t.next_n.index_select(0, idx)}, 1);
+    return torch::l1_loss(net->forward(x), t.actions.index_select(0, idx));
+  }
+  const torch::Tensor rows = windowRows(idx, horizon);
+  return multiStepLoss(net, t.states_n.index_select(0, idx), t.actions.index({rows}), t.next_n.index({rows}),
+                       discount);
+}
+
+struct Quality {
+  double loss = 0, mse_m2 = 0;
+  std::vector<double> mae;
+  long samples = 0;
+};
+
+Quality measure(Mlp& net, ModelKind kind, const DataTensors& t, int horizon, double discount,
+                const torch::Tensor& mean, const torch::Tensor& std_) {
+  torch::NoGradGuard no_grad;
+  net->eval();
+  Quality q;
+  const int64_t n = t.starts.size(0);
+  q.samples = n;
+  if (n == 0) return q;
+  double loss_sum = 0;
+  torch::Tensor abs_sum;
+  for (int64_t b = 0; b < n; b += 4096) {
+    const torch::Tensor idx = t.starts.slice(0, b, std::min(n, b + 4096));
+    const double w = static_cast<double>(idx.size(0));
+    loss_sum += batchLoss(net, kind, t, idx, horizon, discount).item<double>() * w;
+    torch::Tensor err;
+    if (kind == ModelKind::kForward) {
+      const torch::Tensor pred = net->forward(torch::cat({t.states_n.index_select(0, idx), t.actions.index_select(0, idx)}, 1));
+      err = pred * std_ + mean - t.next_m.index_select(0, idx);
+    } else {
+      const torch::Tensor x = torch::cat({t.states_n.index_select(0, idx), t.next_n.index_select(0, idx)}, 1);
+      err = net->forward(x).clamp(-1.0, 1.0) - t.actions.index_select(0, idx);
+    }
+    q.mse_m2 += (kind == ModelKind::kForward ? err.pow(2).mean() : err.abs().mean()).item<double>() * w;
+    const torch::Tensor a = err.abs().sum(0);
+    abs_sum = abs_sum.defined() ? abs_sum + a : a;
+  }
+  q.loss = loss_sum / n;
+  q.mse_m2 /= n;
+  const torch::Tensor mae = (abs_sum / static_cast<double>(n)).to(torch::kFloat64).contiguous();
+  q.mae.assign(mae.data_ptr<double>(), mae.data_ptr<double>() + mae.numel());
+  return q;
+}
+
+std::vector<torch::Tensor> copyParameters(Mlp& net) {
+  std::vector<torch::Tensor> out;
+  for (const auto& p : net->parameters()) out.push_back(p.detach().clone());
+  return out;
+}
+
+void setParameters(Mlp& net, const std::vector<torch::Tensor>& values) {
+  torch::NoGradGuard no_grad;
+  auto params = net->parameters();
+  for (size_t i = 0; i < params.size(); ++i) params[i].copy_(values[i]);
+}
+
+void setLearningRate(torch::optim::Adam& opt, double lr) {
+  for (auto& group : opt.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
+}
+
+// What must match for a checkpoint to belong to this training.
+nlohmann::json fingerprint(const TransitionSet& d, const TrainConfig& c, bool fine_tune) {
+  nlohmann::json j = c.toJson();
+  j.erase("epochs");  // more epochs on resume is fine
+  j["hand"] = d.hand;
+  j["setting"] = settingName(d.setting);
+  j["transitions"] = d.size();
+  j["fine_tune"] = fine_tune;
+  return j;
+}
+
+struct LoopState {
+  int epoch = 0;
+  double lr = 0;
+  double best = INFINITY, plateau_best = INFINITY;
+  int plateau_bad = 0, since_best = 0;
+};
+
+void saveCheckpoint(const std::string& path, const nlohmann::json& print, const LoopState& s, Mlp& net,
+                    torch::optim::Adam& opt, const std::vector<torch::Tensor>& best,
+                    const std::vector<EpochReport>& history) {
+  torch::serialize::OutputArchive root, model, optimizer;
+  net->save(model);
+  opt.save(optimizer);
+  root.write("model", model);
+  root.write("optimizer", optimizer);
+  for (size_t i = 0; i < best.size(); ++i) root.write("best_" + std::to_string(i), best[i]);
+  std::ostringstream blob;
+  root.save_to(blob);
+  nlohmann::json hist = nlohmann::json::array();
+  for (const auto& h : history) {
+    hist.push_back({h.epoch, h.train_loss, h.validation_loss, h.validation_mse_m2, h.learning_rate, h.samples});
+  }
+  writeContainer(path,
+                 {{"type", "checkpoint"},
+                  {"fingerprint", print},
+                  {"epoch", s.epoch},
+                  {"lr", s.lr},
+                  {"best", s.best},
+                  {"plateau_best", s.plateau_best},
+                  {"plateau_bad", s.plateau_bad},
+                  {"since_best", s.since_best},
+                  {"history", hist}},
+                 blob.str());
+}
+
+bool loadCheckpoint(const std::string& path, const nlohmann::json& print, LoopState* s, Mlp& net,
+                    torch::optim::Adam& opt, std::vector<torch::Tensor>* best, std::vector<EpochReport>* history) {
+  if (path.empty() || !fs::exists(path)) return false;
+  nlohmann::json h;
+  std::string blob;
+  readContainer(path, &h, &blob);
+  if (h.value("type", "") != "checkpoint") throw Error(path + " is not a training checkpoint");
+  if (h["fingerprint"] != print) {
+    throw Error("checkpoint " + path + " belongs to another training (" + h["fingerprint"].dump() +
+                "); delete it or train to another output");
+  }
+  torch::serialize::InputArchive root, model, optimizer;
+  root.load_from(blob.data(), blob.size());
+  root.read("model", model);
+  root.read("optimizer", optimizer);
+  net->load(model);
+  opt.load(optimizer);
+  for (size_t i = 0; i < best->size(); ++i) root.read("best_" + std::to_string(i), (*best)[i]);
+  s->epoch = h["epoch"];
+  s->lr = h["lr"];
+  s->best = h["best"].is_null() ? INFINITY : h["best"].get<double>();
+  s->plateau_best = h["plateau_best"].is_null() ? INFINITY : h["plateau_best"].get<double>();
+  s->plateau_bad = h["plateau_bad"];
+  s->since_best = h["since_best"];
+  for (const auto& e : h["history"]) {
+    EpochReport r;
+    r.epoch = e[0];
+    r.train_loss = e[1];
+    r.validation_loss = e[2];
+    r.validation_mse_m2 = e[3];
+    r.learning_rate = e[4];
+    r.samples = e[5];
+    history->push_back(r);
+  }
+  return true;
+}
+
+// The shared loop of train() and fineTune().
+TrainResult runTraining(Mlp net, ModelInfo info, const TransitionSet& all, const TrainConfig& cfg,
+                        const nlohmann::json& provenance, const EpochCallback& on_epoch, bool fine_tune) {
+  cfg.validate();
+  all.validate("training data");
+  TransitionSet train_set, val_set;
+  splitByEpisode(all, cfg.validation_fraction, cfg.seed, &train_set, &val_set);
+  if (train_set.size() == 0 || val_set.size() == 0) {
+    throw Error("training data has too few episodes (" + std::to_string(all.size()) +
+                " transitions) for a training/validation split");
+  }
+  sortByEpisodeStep(&train_set);
+  sortByEpisodeStep(&val_set);
+  torch::set_num_threads(cfg.threads);
+
+  if (info.state_mean.empty()) {  // a fresh model: normalise by the training split
+    const auto n = static_cast<int64_t>(train_set.size());
+    const torch::Tensor s = torch::cat(
+        {torch::from_blob(train_set.states.data(), {n, all.state_dim}, torch::kFloat32),
+         torch::from_blob(train_set.next_states.data(), {n, all.state_dim}, torch::kFloat32)}, 0);
+    // a coordinate that never moves (a planar finger) must not divide by zero: at least 1 mm
+    const torch::Tensor mean = s.mean(0), std_ = s.std(0).clamp_min(1e-3);
+    info.state_mean.assign(mean.data_ptr<float>(), mean.data_ptr<float>() + all.state_dim);
+    info.state_std.assign(std_.data_ptr<float>(), std_.data_ptr<float>() + all.state_dim);
+  }
+  const torch::Tensor mean = torch::tensor(info.state_mean), std_ = torch::tensor(info.state_std);
+  const int horizon = cfg.kind == ModelKind::kForward ? cfg.effectiveHorizon(all.setting) : 1;
+  const DataTensors tr = toTensors(train_set, mean, std_, horizon), va = toTensors(val_set, mean, std_, horizon);
+  if (tr.starts.size(0) == 0 || va.starts.size(0) == 0) {
+    throw Error("no window of " + std::to_string(horizon) + " consecutive steps in the training or validation data");
+  }
+
+  torch::optim::Adam opt(net->parameters(), torch::optim::AdamOptions(cfg.learning_rate));
+  LoopState s;
+  s.lr = cfg.learning_rate;
+  std::vector<torch::Tensor> best = copyParameters(net);
+  TrainResult result;
+  const nlohmann::json print = fingerprint(all, cfg, fine_tune);
+  if (cfg.resume && loadCheckpoint(cfg.checkpoint_path, print, &s, net, opt, &best, &result.history)) {
+    result.resumed_from_epoch = s.epoch;
+    setLearningRate(opt, s.lr);
+  } else if (!cfg.checkpoint_path.empty() && fs::exists(cfg.checkpoint_path)) {
+    fs::remove(cfg.checkpoint_path);
+  }
+
+  const auto t0 = std::chrono::steady_clock::now();
+  const int64_t n = tr.starts.size(0);
+  std::vector<int64_t> order(n);
+  std::iota(order.begin(), order.end(), 0);
+  bool stop = false;
+  for (int epoch = s.epoch + 1; epoch <= cfg.epochs && !stop; ++epoch) {
+    net->train();
+    std::mt19937_64 rng(cfg.seed * 7919ULL + static_cast<std::uint64_t>(epoch));  // per epoch: resumable
+    std::shuffle(order.begin(), order.end(), rng);
+    const torch::Tensor perm = tr.starts.index_select(0, torch::tensor(order, torch::kInt64));
+    double loss_sum = 0;
+    for (int64_t b = 0; b < n; b += cfg.batch_size) {
+      const torch::Tensor idx = perm.slice(0, b, std::min(n, b + cfg.batch_size));
+      opt.zero_grad();
+      torch::Tensor loss = batchLoss(net, cfg.kind, tr, idx, horizon, cfg.discount);
+      loss.backward();
+      opt.step();
+      loss_sum += loss.item<double>() * idx.size(0);
+    }
+    const Quality v = measure(net, cfg.kind, va, horizon, cfg.discount, mean, std_);
+
+    EpochReport r;
+    r.epoch = epoch;
+    r.epochs = cfg.epochs;
+    r.train_loss = loss_sum / n;
+    r.validation_loss = v.loss;
+    r.validation_mse_m2 = v.mse_m2;
+    r.samples = n;
+    r.improved = v.loss < s.best;
+    if (r.improved) {
+      s.best = v.loss;
+      s.since_best = 0;
+      best = copyParameters(net);
+    } else {
+      ++s.since_best;
+    }
+    if (v.loss < s.plateau_best * (1 - 1e-4)) {  // ReduceLROnPlateau, relative threshold 1e-4
+      s.plateau_best = v.loss;
+      s.plateau_bad = 0;
+    } else if (++s.plateau_bad > cfg.plateau_patience) {
+      s.lr *= cfg.plateau_factor;
+      setLearningRate(opt, s.lr);
+      s.plateau_bad = 0;
+    }
+    r.learning_rate = s.lr;
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    r.elapsed_s = elapsed;
+    r.eta_s = elapsed / (epoch - s.epoch) * (cfg.epochs - epoch);
+    s.epoch = epoch;
+    result.history.push_back(r);
+    if (s.since_best >= cfg.early_stop_patience) {
+      stop = true;
+      result.stopped_early = true;
+    }
+    if (!cfg.checkpoint_path.empty()) saveCheckpoint(cfg.checkpoint_path, print, s, net, opt, best, result.history);
+    if (on_epoch && !on_epoch(r)) stop = true;
+  }
+  result.epochs_run = s.epoch;
+  setParameters(net, best);
+  net->eval();
+
+  const Quality v = measure(net, cfg.kind, va, horizon, cfg.discount, mean, std_);
+  if (cfg.kind == ModelKind::kInverse) info.sigma.assign(v.mae.begin(), v.mae.end());
+  info.training = cfg.toJson();
+  info.training["horizon"] = horizon;
+  info.training["epochs_run"] = result.epochs_run;
+  info.training["stopped_early"] = result.stopped_early;
+  info.training["fine_tune"] = fine_tune;
+  info.training["final_learning_rate"] = s.lr;
+  info.training["validation_loss"] = v.loss;
+  info.training[cfg.kind == ModelKind::kForward ? "validation_mse_m2" : "validation_action_mae"] = v.mse_m2;
+  info.training["train_samples"] = n;
+  info.training["validation_samples"] = v.samples;
+  info.provenance = provenance;
+  info.provenance["transitions"] = all.size();
+  info.provenance["train_transitions"] = train_set.size();
+  info.provenance["validation_transitions"] = val_set.size();
+  result.info = info;
+  result.net = net;
+  return result;
+}
+
+}  // namespace
+
+torch::Tensor multiStepLoss(Mlp& net, const torch::Tensor& s0_n, const torch::Tensor& actions,
+                            const torch::Tensor& targets_n, double discount) {
+  const int64_t horizon = actions.size(1);
+  torch::Tensor s = s0_n, total = torch::zeros({}, s0_n.options());
+  double weights = 0, w = 1;
+  for (int64_t t = 0; t < horizon; ++t) {
+    s = net->forward(torch::cat({s, actions.select(1, t)}, 1));  // roll out on its own predictions
+    total = total + w * (s - targets_n.select(1, t)).pow(2).sum(1).mean();
+    weights += w;
+    w *= discount;
+  }
+  return total / weights;
+}
+
+TrainResult train(const TransitionSet& data, const TrainConfig& cfg, const nlohmann::json& provenance,
+                  const EpochCallback& on_epoch) {
+  cfg.validate();
+  ModelInfo info;
+  info.kind = cfg.kind;
+  info.hand = data.hand;
+  info.setting = data.setting;
+  info.state_dim = data.state_dim;
+  info.action_dim = data.action_dim;
+  info.hidden = cfg.hidden;
+  torch::manual_seed(cfg.seed);
+  Mlp net(info.inputs(), info.hidden, info.outputs());
+  return runTraining(net, info, data, cfg, provenance, on_epoch, false);
+}
+
+TrainResult fineTune(InternalModel& model, const TransitionSet& data, const TrainConfig& config,
+                     const nlohmann::json& provenance, const EpochCallback& on_epoch) {
+  const ModelInfo& src = model.info();
+  if (data.hand != src.hand || data.state_dim != src.state_dim || data.action_dim != src.action_dim) {
+    throw Error("fine-tuning data (hand '" + data.hand + "') do not match the model (hand '" + src.hand + "')");
+  }
+  TrainConfig cfg = config;
+  cfg.kind = src.kind;
+  cfg.hidden = src.hidden;
+  Mlp net(src.inputs(), src.hidden, src.outputs());
+  {
+    torch::NoGradGuard no_grad;
+    auto from = model.net()->parameters();
+    auto to = net->parameters();
+    for (size_t i = 0; i < to.size(); ++i) to[i].copy_(from[i]);
+  }
+  nlohmann::json prov = provenance;
+  prov["fine_tuned_from"] = src.provenance;
+  return runTraining(net, src, data, cfg, prov, on_epoch, true);
+}
+
+Evaluation evaluate(InternalModel& model, const TransitionSet& data, int horizon, double discount) {
+  data.validate("evaluation data");
+  TransitionSet sorted = data;
+  sortByEpisodeStep(&sorted);
+  const ModelInfo& info = model.info();
+  const torch::Tensor mean = torch::tensor(info.state_mean), std_ = torch::tensor(info.state_std);
+  const int h = info.kind == ModelKind::kForward ? horizon : 1;
+  const DataTensors t = toTensors(sorted, mean, std_, h);
+  Mlp net = model.net();
+  const Quality q = measure(net, info.kind, t, h, discount, mean, std_);
+  return {q.loss, q.mse_m2, q.mae, q.samples};
+}
+
+}  // namespace modex::learn
