@@ -153,6 +153,39 @@ void setParameters(Mlp& net, const std::vector<torch::Tensor>& values) {
   for (size_t i = 0; i < params.size(); ++i) params[i].copy_(values[i]);
 }
 
+// Adam's moments and step count, saved by parameter index: the checkpoint
+// does not depend on the tensor addresses libtorch's own archive keys by.
+std::string adamKey(const torch::Tensor& p) { return c10::guts::to_string(p.unsafeGetTensorImpl()); }
+
+void saveAdam(torch::optim::Adam& opt, torch::serialize::OutputArchive* out) {
+  const auto params = opt.param_groups()[0].params();
+  for (size_t i = 0; i < params.size(); ++i) {
+    const auto it = opt.state().find(adamKey(params[i]));
+    if (it == opt.state().end()) continue;
+    const auto& st = static_cast<const torch::optim::AdamParamState&>(*it->second);
+    const std::string k = "adam_" + std::to_string(i);
+    out->write(k + "_step", torch::tensor(st.step(), torch::kInt64));
+    out->write(k + "_m", st.exp_avg());
+    out->write(k + "_v", st.exp_avg_sq());
+  }
+}
+
+void loadAdam(torch::optim::Adam& opt, torch::serialize::InputArchive& in) {
+  const auto params = opt.param_groups()[0].params();
+  for (size_t i = 0; i < params.size(); ++i) {
+    const std::string k = "adam_" + std::to_string(i);
+    torch::Tensor step, m, v;
+    if (!in.try_read(k + "_step", step)) continue;
+    in.read(k + "_m", m);
+    in.read(k + "_v", v);
+    auto st = std::make_unique<torch::optim::AdamParamState>();
+    st->step(step.item<int64_t>());
+    st->exp_avg(m.clone());
+    st->exp_avg_sq(v.clone());
+    opt.state()[adamKey(params[i])] = std::move(st);
+  }
+}
+
 void setLearningRate(torch::optim::Adam& opt, double lr) {
   for (auto& group : opt.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
 }
@@ -178,11 +211,10 @@ struct LoopState {
 void saveCheckpoint(const std::string& path, const nlohmann::json& print, const LoopState& s, Mlp& net,
                     torch::optim::Adam& opt, const std::vector<torch::Tensor>& best,
                     const std::vector<EpochReport>& history) {
-  torch::serialize::OutputArchive root, model, optimizer;
+  torch::serialize::OutputArchive root, model;
   net->save(model);
-  opt.save(optimizer);
   root.write("model", model);
-  root.write("optimizer", optimizer);
+  saveAdam(opt, &root);
   for (size_t i = 0; i < best.size(); ++i) root.write("best_" + std::to_string(i), best[i]);
   std::ostringstream blob;
   root.save_to(blob);
@@ -214,12 +246,11 @@ bool loadCheckpoint(const std::string& path, const nlohmann::json& print, LoopSt
     throw Error("checkpoint " + path + " belongs to another training (" + h["fingerprint"].dump() +
                 "); delete it or train to another output");
   }
-  torch::serialize::InputArchive root, model, optimizer;
+  torch::serialize::InputArchive root, model;
   root.load_from(blob.data(), blob.size());
   root.read("model", model);
-  root.read("optimizer", optimizer);
   net->load(model);
-  opt.load(optimizer);
+  loadAdam(opt, root);
   for (size_t i = 0; i < best->size(); ++i) root.read("best_" + std::to_string(i), (*best)[i]);
   s->epoch = h["epoch"];
   s->lr = h["lr"];
@@ -292,7 +323,9 @@ TrainResult runTraining(Mlp net, ModelInfo info, const TransitionSet& all, const
   bool stop = false;
   for (int epoch = s.epoch + 1; epoch <= cfg.epochs && !stop; ++epoch) {
     net->train();
-    std::mt19937_64 rng(cfg.seed * 7919ULL + static_cast<std::uint64_t>(epoch));  // per epoch: resumable
+    // the epoch's order depends on the epoch alone, so a resumed run sees the same batches
+    std::iota(order.begin(), order.end(), 0);
+    std::mt19937_64 rng(cfg.seed * 7919ULL + static_cast<std::uint64_t>(epoch));
     std::shuffle(order.begin(), order.end(), rng);
     const torch::Tensor perm = tr.starts.index_select(0, torch::tensor(order, torch::kInt64));
     double loss_sum = 0;
@@ -386,6 +419,7 @@ torch::Tensor multiStepLoss(Mlp& net, const torch::Tensor& s0_n, const torch::Te
 TrainResult train(const TransitionSet& data, const TrainConfig& cfg, const nlohmann::json& provenance,
                   const EpochCallback& on_epoch) {
   cfg.validate();
+  data.validate("training data");
   ModelInfo info;
   info.kind = cfg.kind;
   info.hand = data.hand;
