@@ -17,8 +17,9 @@ find_package(Eigen3 REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(urdfdom REQUIRED)
 
-add_message_files(FILES HandState.msg HandCommand.msg Transition.msg)
-add_service_files(FILES GetHandInfo.srv ResetHand.srv StepHand.srv SetActuatorFault.srv)
+add_message_files(FILES HandState.msg HandCommand.msg Transition.msg TrainProgress.msg)
+add_service_files(FILES GetHandInfo.srv ResetHand.srv StepHand.srv SetActuatorFault.srv
+  TrainModel.srv FineTuneModel.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs)
 
 catkin_package(
@@ -59,10 +60,12 @@ add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp src/too
 set_target_properties(modex_cli PROPERTIES OUTPUT_NAME modex)
 target_link_libraries(modex_cli modex_ros modex_learn)
 
-foreach(node sim_hand_node random_driver_node)
+foreach(node sim_hand_node random_driver_node explorer_node)
   add_executable(${node} src/nodes/${node}.cpp)
   target_link_libraries(${node} modex_ros)
 endforeach()
+add_executable(trainer_node src/nodes/trainer_node.cpp)
+target_link_libraries(trainer_node modex_ros modex_learn)
 
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
@@ -76,4 +79,6 @@ if(CATKIN_ENABLE_TESTING)
   add_dependencies(test_learn modex_cli)
   add_rostest_gtest(test_sim_hand_node test/sim_hand_node.test test/test_sim_hand_node.cpp)
   target_link_libraries(test_sim_hand_node modex_ros ${GTEST_LIBRARIES})
+  add_rostest_gtest(test_pipeline test/pipeline.test test/test_pipeline.cpp)
+  target_link_libraries(test_pipeline modex_ros modex_learn ${GTEST_LIBRARIES})
 endif()

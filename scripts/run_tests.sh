@@ -8,12 +8,23 @@ modex_source_ws
 cd "$MODEX_WS"
 python3 "$MODEX_SRC/scripts/generate_hand_models.py" --check
 rm -rf build/test_results/modex
+# every test must build: a test that does not compile must fail the run, not vanish from it
+catkin_make tests -DPYTHON_EXECUTABLE=/usr/bin/python3 -DPython3_EXECUTABLE=/usr/bin/python3 -j"$(nproc)"
 # run_tests exits 0 even when tests fail: the verdict is catkin_test_results'
-catkin_make run_tests_modex -DPYTHON_EXECUTABLE=/usr/bin/python3 -DPython3_EXECUTABLE=/usr/bin/python3 -j"$(nproc)" || true
+catkin_make run_tests_modex -DPYTHON_EXECUTABLE=/usr/bin/python3 -DPython3_EXECUTABLE=/usr/bin/python3 -j1 || true
 results="build/test_results/modex"
 count=$(find "$results" -name '*.xml' 2>/dev/null | wc -l)
-if [ "$count" -eq 0 ]; then
-  echo "run_tests: no test result files in $MODEX_WS/$results: no test ran" >&2
+# every test target must have left its result file
+missing=0
+for t in $(grep -oP '^\s*catkin_add_gtest\(\K\w+' "$MODEX_SRC/CMakeLists.txt"); do
+  [ -f "$results/gtest-$t.xml" ] || { echo "run_tests: gtest $t left no result" >&2; missing=1; }
+done
+for f in $(grep -oP '^\s*add_rostest_gtest\(\w+\s+\K\S+\.test' "$MODEX_SRC/CMakeLists.txt"); do
+  name="rostest-$(echo "${f%.test}" | tr '/' '_').xml"
+  [ -f "$results/$name" ] || { echo "run_tests: rostest $f left no result ($name)" >&2; missing=1; }
+done
+if [ "$count" -eq 0 ] || [ "$missing" -ne 0 ]; then
+  echo "run_tests: some test did not run" >&2
   exit 1
 fi
 summary=$(catkin_test_results "$results") && status=0 || status=$?

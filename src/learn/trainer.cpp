@@ -47,6 +47,14 @@ TrainConfig TrainConfig::fromJson(const nlohmann::json& j) {
   return c;
 }
 
+TrainConfig defaultTrainConfig(ModelKind kind, Setting setting) {
+  TrainConfig c;
+  c.kind = kind;
+  if (kind == ModelKind::kForward && setting == Setting::kQuasiStatic) c.hidden = {128, 256, 256, 256};
+  c.epochs = setting == Setting::kQuasiStatic ? 300 : 100;
+  return c;
+}
+
 void TrainConfig::validate() const {
   auto require = [](bool ok, const std::string& what) {
     if (!ok) throw Error("training configuration: " + what);

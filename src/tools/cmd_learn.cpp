@@ -50,14 +50,9 @@ void printEpoch(const learn::EpochReport& r, learn::ModelKind kind) {
 
 // Training options shared by `modex train` and the benches: every hyperparameter has a flag.
 learn::TrainConfig trainConfigFrom(const Args& args, Setting setting) {
-  learn::TrainConfig c;
-  c.kind = learn::parseModelKind(args.get("kind", "forward"));
-  if (args.options.count("hidden")) {
-    c.hidden = intList(args.get("hidden", ""), "hidden");
-  } else if (c.kind == learn::ModelKind::kForward && setting == Setting::kQuasiStatic) {
-    c.hidden = {128, 256, 256, 256};  // the authors' quasi-static forward model
-  }
-  c.epochs = static_cast<int>(args.number("epochs", setting == Setting::kQuasiStatic ? 300 : 100));
+  learn::TrainConfig c = learn::defaultTrainConfig(learn::parseModelKind(args.get("kind", "forward")), setting);
+  if (args.options.count("hidden")) c.hidden = intList(args.get("hidden", ""), "hidden");
+  c.epochs = static_cast<int>(args.number("epochs", c.epochs));
   c.batch_size = static_cast<int>(args.number("batch", 64));
   c.learning_rate = args.number("lr", 1e-4);
   c.horizon = static_cast<int>(args.number("horizon", 0));

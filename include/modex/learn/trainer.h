@@ -36,6 +36,10 @@ struct TrainConfig {
   void validate() const;                                  // throws modex::Error naming the field
 };
 
+// The authors' defaults for a model kind and setting: [256]x4 (quasi-static
+// forward: [128, 256, 256, 256]), 100 epochs (quasi-static 300), the rest as above.
+TrainConfig defaultTrainConfig(ModelKind kind, Setting setting);
+
 struct EpochReport {
   int epoch = 0;  // 1-based
   int epochs = 0;
