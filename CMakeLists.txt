@@ -24,7 +24,7 @@ generate_messages(DEPENDENCIES std_msgs geometry_msgs)
 
 catkin_package(
   INCLUDE_DIRS include
-  LIBRARIES modex_core modex_learn modex_ros
+  LIBRARIES modex_core modex_learn modex_plan modex_ros
   CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs sensor_msgs geometry_msgs
                  visualization_msgs rosgraph_msgs tf2_ros rosbag)
 
@@ -49,6 +49,16 @@ target_include_directories(modex_learn PUBLIC include)
 target_link_libraries(modex_learn PUBLIC modex_core ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json)
 target_compile_options(modex_learn PRIVATE -Wall)
 
+# --- planning: dynamics, costs, optimisers (CEM with the inverse model's prior, RS, BGD), MPC ---
+add_library(modex_plan
+  src/plan/planner.cpp
+  src/plan/sim_dynamics.cpp
+  src/plan/reach_planner.cpp
+  src/plan/reach_eval.cpp)
+target_include_directories(modex_plan PUBLIC include)
+target_link_libraries(modex_plan PUBLIC modex_learn)
+target_compile_options(modex_plan PRIVATE -Wall)
+
 # --- ROS side: message conversions and bag I/O, shared by the nodes and the tool ---
 add_library(modex_ros src/nodes/ros_conversions.cpp src/ros_io/transition_bag.cpp)
 target_include_directories(modex_ros PUBLIC include ${catkin_INCLUDE_DIRS})
@@ -56,9 +66,10 @@ target_link_libraries(modex_ros modex_core ${catkin_LIBRARIES})
 add_dependencies(modex_ros ${PROJECT_NAME}_generate_messages_cpp)
 
 # --- the command-line tool: `rosrun modex modex <subcommand>`, no ROS master needed ---
-add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp src/tools/cmd_learn.cpp)
+add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp src/tools/cmd_learn.cpp
+  src/tools/cmd_plan.cpp)
 set_target_properties(modex_cli PROPERTIES OUTPUT_NAME modex)
-target_link_libraries(modex_cli modex_ros modex_learn)
+target_link_libraries(modex_cli modex_ros modex_plan)
 
 foreach(node sim_hand_node random_driver_node explorer_node)
   add_executable(${node} src/nodes/${node}.cpp)

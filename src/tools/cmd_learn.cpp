@@ -1,5 +1,7 @@
 // `modex explore`, `modex train`, `modex model`, `modex bag`, `modex bench train`.
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <sstream>
 
@@ -168,6 +170,46 @@ int benchTrain(const Args& args) {
               nlohmann::json(cfg.hidden).dump().c_str(), cfg.effectiveHorizon(e.setting), cfg.threads, data.size(),
               r.epochs_run, samples / seconds, samples * cfg.effectiveHorizon(e.setting) / seconds,
               r.info.training.value("validation_mse_m2", 0.0));
+  return 0;
+}
+
+// The paper's Fig. 4(a): held-out forward-model error against the amount of
+// exploration data, per hand. Eval data: a separate exploration, a tenth the
+// size of the largest training set (10:1), from another seed.
+int ablationData(const Args& args) {
+  std::vector<std::string> hands = splitList(args.get("hands", "robotiq,allegro,shadow,myohand"));
+  std::vector<int> sizes = intList(args.get("sizes", "1000,3000,10000,30000"), "sizes");
+  const Setting setting = parseSetting(args.get("setting", "sequential"));
+  const std::string out = required(args, "out");
+  FILE* csv = std::fopen(out.c_str(), "w");
+  if (!csv) throw Error("cannot write " + out);
+  std::fprintf(csv, "hand,setting,action_dim,train_transitions,epochs_run,eval_transitions,eval_mse_m2,eval_rmse_mm\n");
+  for (const auto& name : hands) {
+    const auto model = SimModel::load(loadHand(name));
+    ExploreConfig e;
+    e.setting = setting;
+    e.seed = 1000;
+    e.transitions = std::max(500, *std::max_element(sizes.begin(), sizes.end()) / 10);
+    const TransitionSet eval = modex::explore(model, e);
+    for (int n : sizes) {
+      e.seed = 1;
+      e.transitions = n;
+      const TransitionSet data = modex::explore(model, e);
+      learn::TrainConfig cfg = trainConfigFrom(args, setting);
+      cfg.epochs = static_cast<int>(args.number("epochs", 30));
+      const learn::TrainResult r = learn::train(data, cfg);
+      learn::InternalModel m(r.info, r.net);
+      const learn::Evaluation ev = learn::evaluate(m, eval);
+      std::fprintf(csv, "%s,%s,%d,%d,%d,%zu,%.6g,%.4f\n", name.c_str(), settingName(setting).c_str(),
+                   model->description().action_dim, n, r.epochs_run, eval.size(), ev.mse_m2,
+                   1000.0 * std::sqrt(ev.mse_m2));
+      std::fflush(csv);
+      std::printf("ablation hand=%s transitions=%d epochs=%d eval_mse_m2=%.3g rmse_mm=%.2f\n", name.c_str(), n,
+                  r.epochs_run, ev.mse_m2, 1000.0 * std::sqrt(ev.mse_m2));
+      std::fflush(stdout);
+    }
+  }
+  std::fclose(csv);
   return 0;
 }
 

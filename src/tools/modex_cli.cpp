@@ -1,5 +1,8 @@
 // `rosrun modex modex <subcommand>`: the work that needs no ROS master.
+#include <unistd.h>
+
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 
 #include "cli_args.h"
@@ -13,6 +16,9 @@ int explore(const Args& args);
 int train(const Args& args);
 int model(const Args& args);
 int bag(const Args& args);
+int ablationData(const Args& args);
+int benchPlan(const Args& args);
+int reach(const Args& args);
 
 namespace {
 
@@ -32,7 +38,14 @@ const char* kUsage =
     "  model info <file>             what a model file says about itself\n"
     "  bag info <bag> | bag recover <bag> <out.bag>\n"
     "  bench train [--hand H] [--setting S] [--transitions N] [--epochs E] [--threads T]\n"
-    "                                training throughput and held-out error\n";
+    "                                training throughput and held-out error\n"
+    "  ablation data --out file.csv [--hands a,b] [--sizes 1000,3000] [--setting S] [--epochs E]\n"
+    "                                forward-model error against data volume (the paper's Fig. 4(a))\n"
+    "  bench plan [--hand H|a,b|all] [--setting S|all] [--method M|a,b|all] [--repeats R] [--naive false]\n"
+    "                                milliseconds per planning step on one core, and the sgemm rate\n"
+    "  reach [--hand allegro] [--setting quasi_static] [--method modex,fm_cem] [--transitions N]\n"
+    "        [--episodes E] [--max-steps K] [--epochs E] [--lr L]\n"
+    "                                explore -> train -> reach targets; prints success rate and reach error\n";
 
 int hands() {
   for (const auto& name : knownHands()) {
@@ -86,6 +99,16 @@ int main(int argc, char** argv) {
     if (cmd == "train") return train(args);
     if (cmd == "model") return model(args);
     if (cmd == "bag") return bag(args);
+    if (cmd == "ablation" && args.words.size() >= 2 && args.words[1] == "data") return ablationData(args);
+    if (cmd == "bench" && args.words.size() >= 2 && args.words[1] == "plan") {
+      // one core: OpenBLAS reads its thread count when it loads, so set it and start again
+      if (!std::getenv("OPENBLAS_NUM_THREADS")) {
+        setenv("OPENBLAS_NUM_THREADS", "1", 1);
+        execv("/proc/self/exe", argv);
+      }
+      return benchPlan(args);
+    }
+    if (cmd == "reach") return reach(args);
     std::fprintf(stderr, "modex: unknown subcommand '%s'\n%s", cmd.c_str(), kUsage);
     return 2;
   } catch (const std::exception& e) {

@@ -1,0 +1,334 @@
+#include "modex/plan/planner.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "modex/core/error.h"
+
+namespace modex::plan {
+
+// ---------------------------------------------------------------- names
+const std::vector<std::string>& methodNames() {
+  static const std::vector<std::string> names = {"modex", "fm_cem", "fm_rs", "fm_bgd", "sim_cem"};
+  return names;
+}
+
+Method parseMethod(const std::string& name) {
+  const auto& n = methodNames();
+  for (size_t i = 0; i < n.size(); ++i) {
+    if (n[i] == name) return static_cast<Method>(i);
+  }
+  throw Error("unknown method '" + name + "' (expected modex, fm_cem, fm_rs, fm_bgd or sim_cem)");
+}
+
+std::string methodName(Method m) { return methodNames()[static_cast<size_t>(m)]; }
+
+// ---------------------------------------------------------------- config
+PlannerConfig PlannerConfig::defaults(Setting setting, const std::string& hand) {
+  PlannerConfig c;
+  if (setting == Setting::kQuasiStatic) {  // the paper's Table 2
+    c.horizon = 1;
+    c.iterations = 5;
+    c.samples = 400;
+    c.elites = 20;
+    c.beta = 0.1;
+    c.epsilon = 1e-3;
+    c.rs_samples = 10000;
+  } else {
+    c.horizon = 3;
+    c.iterations = 3;
+    c.samples = 600;
+    c.elites = 20;
+    c.beta = 0.2;
+    c.epsilon = 1e-2;
+    c.rs_samples = 50000;
+  }
+  // the authors' constant initial variances, used when a model has no sigma
+  if (hand == "myohand") c.prior_variance_fallback = 0.45;
+  if (hand == "shadow") c.prior_variance_fallback = 0.5;
+  if (hand == "allegro") c.prior_variance_fallback = 0.25;
+  if (hand == "robotiq") c.prior_variance_fallback = 0.4;
+  return c;
+}
+
+void PlannerConfig::validate(Method method) const {
+  auto require = [](bool ok, const std::string& what) {
+    if (!ok) throw Error("planner configuration: " + what);
+  };
+  require(horizon >= 1 && horizon <= 1000, "horizon must be in [1, 1000]");
+  if (method == Method::kModex || method == Method::kFmCem || method == Method::kSimCem) {
+    require(samples >= 1, "samples must be >= 1");
+    require(elites >= 1 && elites <= samples, "elites must be in [1, samples]");
+    require(iterations >= 1, "iterations must be >= 1");
+    require(beta >= 0 && beta < 1, "beta must be in [0, 1)");
+    require(epsilon >= 0, "epsilon must be >= 0");
+    require(initial_variance > 0 && prior_variance_fallback > 0, "variances must be > 0");
+  }
+  if (method == Method::kFmRs) require(rs_samples >= 1, "rs_samples must be >= 1");
+  if (method == Method::kFmBgd) {
+    require(bgd_batch >= 1 && bgd_steps >= 1, "bgd_batch and bgd_steps must be >= 1");
+    require(bgd_learning_rate > 0, "bgd_learning_rate must be > 0");
+  }
+}
+
+// ---------------------------------------------------------------- dynamics
+torch::Tensor Dynamics::rolloutDifferentiable(const torch::Tensor&, const torch::Tensor&) {
+  throw Error("these dynamics are not differentiable (fm_bgd needs the learned forward model)");
+}
+
+LearnedDynamics::LearnedDynamics(std::shared_ptr<learn::InternalModel> model) : model_(std::move(model)) {
+  if (model_->info().kind != learn::ModelKind::kForward) throw Error("LearnedDynamics needs a forward model");
+  torch::NoGradGuard no_grad;
+  auto& layers = model_->net()->layers;
+  for (size_t i = 0; i < layers->size(); ++i) {
+    auto lin = layers[i]->as<torch::nn::Linear>();
+    lin->weight.set_requires_grad(false);
+    lin->bias.set_requires_grad(false);
+    weights_t_.push_back(lin->weight.t().contiguous());
+    biases_.push_back(lin->bias.detach());
+  }
+  const int s = stateDim();
+  w_state_ = weights_t_[0].slice(0, 0, s).contiguous();
+  w_action_ = weights_t_[0].slice(0, s).contiguous();
+}
+
+void LearnedDynamics::ensureBuffers(int64_t n) {
+  if (n == buffer_rows_) return;
+  buffers_.clear();
+  for (const auto& w : weights_t_) buffers_.push_back(torch::empty({n, w.size(1)}));
+  state_n_ = torch::empty({n, stateDim()});
+  buffer_rows_ = n;
+}
+
+double LearnedDynamics::flopsPerStep() const {
+  double f = 0;
+  for (const auto& w : weights_t_) f += 2.0 * w.size(0) * w.size(1);
+  return f;
+}
+
+void LearnedDynamics::rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* traj) {
+  torch::NoGradGuard no_grad;
+  const int64_t n = actions.size(0), h = actions.size(1);
+  ensureBuffers(n);
+  const auto& info = model_->info();
+  if (!traj->defined() || traj->size(0) != n || traj->size(1) != h) *traj = torch::empty({n, h, info.state_dim});
+  state_n_.copy_(model_->normalise(start.reshape({1, -1})).expand({n, info.state_dim}));
+  const size_t layers = weights_t_.size();
+  const torch::Tensor mean = torch::tensor(info.state_mean), std_ = torch::tensor(info.state_std);
+  for (int64_t t = 0; t < h; ++t) {
+    const torch::Tensor a = actions.select(1, t);
+    torch::addmm_out(buffers_[0], biases_[0], state_n_, w_state_);
+    buffers_[0].addmm_(a, w_action_);
+    for (size_t l = 1; l < layers; ++l) {
+      buffers_[l - 1].relu_();
+      torch::addmm_out(buffers_[l], biases_[l], buffers_[l - 1], weights_t_[l]);
+    }
+    const torch::Tensor& out = buffers_[layers - 1];
+    traj->select(1, t).copy_(out * std_ + mean);
+    state_n_.copy_(out);
+  }
+}
+
+torch::Tensor LearnedDynamics::rolloutDifferentiable(const torch::Tensor& start, const torch::Tensor& actions) {
+  const int64_t n = actions.size(0), h = actions.size(1);
+  torch::Tensor s = model_->normalise(start.reshape({1, -1})).expand({n, stateDim()});
+  std::vector<torch::Tensor> out;
+  for (int64_t t = 0; t < h; ++t) {
+    s = model_->predictNextNormalised(s, actions.select(1, t));
+    out.push_back(model_->denormalise(s));
+  }
+  return torch::stack(out, 1);
+}
+
+// ---------------------------------------------------------------- costs
+ReachCost::ReachCost(torch::Tensor target, double gamma) : target_(std::move(target)), gamma_(gamma) {}
+
+torch::Tensor ReachCost::evaluate(const torch::Tensor& traj, const torch::Tensor&) {
+  const int64_t h = traj.size(1);
+  const torch::Tensor w = torch::pow(torch::full({h}, gamma_), torch::arange(h, torch::kFloat32));
+  return ((traj - target_.reshape({1, 1, -1})).norm(2, -1) * w).sum(1);
+}
+
+double meanFingertipDistance(const torch::Tensor& state, const torch::Tensor& target) {
+  return (state.reshape({-1, 3}) - target.reshape({-1, 3})).norm(2, -1).mean().item<double>();
+}
+
+double authorsReachError(const torch::Tensor& state, const torch::Tensor& target) {
+  return (state.reshape({-1}) - target.reshape({-1})).norm().item<double>() / 5.0;
+}
+
+// ---------------------------------------------------------------- CEM
+namespace {
+double msSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
+
+CemOptimizer::CemOptimizer(PlannerConfig config)
+    : cfg_(config), gen_(at::make_generator<at::CPUGeneratorImpl>(config.seed)) {}
+
+PlanResult CemOptimizer::plan(const torch::Tensor& start, Dynamics& dyn, Cost& cost, const Prior* prior) {
+  torch::NoGradGuard no_grad;
+  const auto t0 = std::chrono::steady_clock::now();
+  const int64_t h = cfg_.horizon, a = dyn.actionDim(), n = cfg_.samples;
+  torch::Tensor mean, var;
+  if (prior) {
+    mean = prior->mean.clone();
+    var = prior->variance.clone();
+  } else if (cfg_.warm_start && mean_.defined() && mean_.size(0) == h && mean_.size(1) == a) {
+    mean = mean_;
+    var = var_;
+  } else {
+    mean = torch::zeros({h, a});
+    var = torch::full({h, a}, cfg_.initial_variance);
+  }
+  if (!noise_.defined() || noise_.size(0) != n || noise_.size(1) != h || noise_.size(2) != a) {
+    noise_ = torch::empty({n, h, a});
+    samples_ = torch::empty({n, h, a});
+  }
+  PlanResult r;
+  torch::Tensor best_actions;
+  double best_cost = INFINITY;
+  for (int it = 0; it < cfg_.iterations; ++it) {
+    // keep the samples' spread inside the action bounds
+    const torch::Tensor bounded = torch::minimum(torch::minimum((mean + 1).pow(2), (1 - mean).pow(2)), var);
+    noise_.normal_(0.0, 1.0, gen_);
+    torch::addcmul_out(samples_, mean, noise_, bounded.sqrt());
+    samples_.clamp_(-1.0, 1.0);
+    dyn.rollout(start, samples_, &trajectory_);
+    const torch::Tensor costs = cost.evaluate(trajectory_, samples_);
+    const auto top = costs.topk(cfg_.elites, 0, /*largest=*/false, /*sorted=*/true);
+    const torch::Tensor elites = samples_.index_select(0, std::get<1>(top));
+    const double c0 = std::get<0>(top)[0].item<double>();
+    if (c0 < best_cost) {
+      best_cost = c0;
+      best_actions = elites[0].clone();
+    }
+    mean = cfg_.beta * mean + (1 - cfg_.beta) * elites.mean(0);
+    var = cfg_.beta * var + (1 - cfg_.beta) * elites.var(0, /*unbiased=*/false);
+    r.samples_used += n;
+    r.iterations = it + 1;
+    if (var.max().item<double>() < cfg_.epsilon) break;
+  }
+  // the final mean, unless a sample was predicted to do better
+  torch::Tensor mean_traj;
+  dyn.rollout(start, mean.unsqueeze(0), &mean_traj);
+  const double mean_cost = cost.evaluate(mean_traj, mean.unsqueeze(0)).item<double>();
+  if (mean_cost <= best_cost) {
+    r.actions = mean.clone();
+    r.predicted = mean_traj[0].clone();
+    r.cost = mean_cost;
+  } else {
+    r.actions = best_actions;
+    torch::Tensor tr;
+    dyn.rollout(start, best_actions.unsqueeze(0), &tr);
+    r.predicted = tr[0].clone();
+    r.cost = best_cost;
+  }
+  mean_ = mean;
+  var_ = var;
+  r.compute_ms = msSince(t0);
+  return r;
+}
+
+void CemOptimizer::shift() {
+  if (!mean_.defined()) return;
+  const int64_t a = mean_.size(1);
+  mean_ = torch::cat({mean_.slice(0, 1), torch::zeros({1, a})}, 0);
+  var_ = torch::cat({var_.slice(0, 1) + 0.1, torch::ones({1, a})}, 0);
+}
+
+// ---------------------------------------------------------------- random shooting
+RandomShooting::RandomShooting(PlannerConfig config)
+    : cfg_(config), gen_(at::make_generator<at::CPUGeneratorImpl>(config.seed)) {}
+
+PlanResult RandomShooting::plan(const torch::Tensor& start, Dynamics& dyn, Cost& cost, const Prior*) {
+  torch::NoGradGuard no_grad;
+  const auto t0 = std::chrono::steady_clock::now();
+  const int64_t h = cfg_.horizon, a = dyn.actionDim(), chunk = std::min<int64_t>(cfg_.rs_samples, 10000);
+  if (!samples_.defined() || samples_.size(0) != chunk || samples_.size(1) != h) samples_ = torch::empty({chunk, h, a});
+  PlanResult r;
+  double best = INFINITY;
+  for (int64_t done = 0; done < cfg_.rs_samples; done += chunk) {
+    const int64_t n = std::min(chunk, cfg_.rs_samples - done);
+    torch::Tensor s = samples_.slice(0, 0, n);
+    s.uniform_(-1.0, 1.0, gen_);
+    dyn.rollout(start, s, &trajectory_);
+    const torch::Tensor costs = cost.evaluate(trajectory_, s);
+    const auto m = costs.min(0);
+    const double c = std::get<0>(m).item<double>();
+    if (c < best) {
+      best = c;
+      const int64_t i = std::get<1>(m).item<int64_t>();
+      r.actions = s[i].clone();
+      r.predicted = trajectory_[i].clone();
+    }
+    r.samples_used += n;
+  }
+  r.cost = best;
+  r.iterations = 1;
+  r.compute_ms = msSince(t0);
+  return r;
+}
+
+// ---------------------------------------------------------------- batch gradient descent
+BatchGradientDescent::BatchGradientDescent(PlannerConfig config)
+    : cfg_(config), gen_(at::make_generator<at::CPUGeneratorImpl>(config.seed)) {}
+
+PlanResult BatchGradientDescent::plan(const torch::Tensor& start, Dynamics& dyn, Cost& cost, const Prior*) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int64_t b = cfg_.bgd_batch, h = cfg_.horizon, a = dyn.actionDim();
+  torch::Tensor x = torch::randn({b, h, a}, gen_).mul_(0.5).requires_grad_(true);
+  torch::optim::Adam opt({x}, torch::optim::AdamOptions(cfg_.bgd_learning_rate));
+  for (int step = 0; step < cfg_.bgd_steps; ++step) {
+    opt.zero_grad();
+    const torch::Tensor actions = 2 * torch::sigmoid(x) - 1;  // squashed into the bounds
+    const torch::Tensor loss = cost.evaluate(dyn.rolloutDifferentiable(start, actions), actions).sum();
+    loss.backward();
+    opt.step();
+  }
+  torch::NoGradGuard no_grad;
+  const torch::Tensor actions = 2 * torch::sigmoid(x) - 1;
+  torch::Tensor traj;
+  dyn.rollout(start, actions, &traj);
+  const auto m = cost.evaluate(traj, actions).min(0);
+  const int64_t i = std::get<1>(m).item<int64_t>();
+  PlanResult r;
+  r.actions = actions[i].clone();
+  r.predicted = traj[i].clone();
+  r.cost = std::get<0>(m).item<double>();
+  r.samples_used = b * cfg_.bgd_steps;
+  r.iterations = cfg_.bgd_steps;
+  r.compute_ms = msSince(t0);
+  return r;
+}
+
+std::unique_ptr<Optimizer> makeOptimizer(Method method, const PlannerConfig& config) {
+  config.validate(method);
+  switch (method) {
+    case Method::kFmRs:
+      return std::make_unique<RandomShooting>(config);
+    case Method::kFmBgd:
+      return std::make_unique<BatchGradientDescent>(config);
+    default:
+      return std::make_unique<CemOptimizer>(config);
+  }
+}
+
+Prior inversePrior(learn::InternalModel& inverse, const torch::Tensor& state, const torch::Tensor& target,
+                   int horizon, double fallback_variance) {
+  torch::NoGradGuard no_grad;
+  const torch::Tensor a = inverse.predictAction(state.reshape({1, -1}), target.reshape({1, -1}));
+  Prior p;
+  p.mean = a.expand({horizon, a.size(1)}).clone();
+  const auto& sigma = inverse.info().sigma;
+  if (sigma.empty()) {
+    p.variance = torch::full({horizon, a.size(1)}, fallback_variance);
+  } else {
+    const torch::Tensor std_ = torch::tensor(sigma) * std::sqrt(M_PI / 2.0);
+    p.variance = std_.pow(2).clamp_min(1e-4).expand({horizon, a.size(1)}).clone();
+  }
+  return p;
+}
+
+}  // namespace modex::plan

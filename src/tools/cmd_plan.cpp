@@ -1,0 +1,213 @@
+// `modex bench plan` and `modex reach` (explore -> train -> reach, the README's main job).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include "cli_args.h"
+#include "modex/core/explore.h"
+#include "modex/learn/trainer.h"
+#include "modex/plan/reach_eval.h"
+
+namespace modex::cli {
+
+learn::TrainConfig trainConfigFrom(const Args& args, Setting setting);
+
+namespace {
+
+std::vector<std::string> words(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  for (std::string item; std::getline(in, item, ',');) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+double medianOf(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0 : v[v.size() / 2];
+}
+
+// A model with the right shape and plausible normaliser; random weights time the same as trained ones.
+std::shared_ptr<learn::InternalModel> randomModel(const HandDescription& hand, Setting setting, learn::ModelKind kind,
+                                                  const std::vector<int>& hidden) {
+  learn::ModelInfo info;
+  info.kind = kind;
+  info.hand = hand.name;
+  info.setting = setting;
+  info.state_dim = hand.state_dim;
+  info.action_dim = hand.action_dim;
+  info.hidden = hidden;
+  info.state_mean.assign(hand.state_dim, 0.05f);
+  info.state_std.assign(hand.state_dim, 0.02f);
+  if (kind == learn::ModelKind::kInverse) info.sigma.assign(hand.action_dim, 0.3f);
+  torch::manual_seed(1);
+  learn::Mlp net(info.inputs(), hidden, info.outputs());
+  return std::make_shared<learn::InternalModel>(info, net);
+}
+
+// What a straightforward libtorch (or PyTorch) step does: autograd on, a concatenation and
+// normalisation per step, fresh tensors every call. The comparison for bench plan.
+class NaiveDynamics : public plan::Dynamics {
+ public:
+  explicit NaiveDynamics(std::shared_ptr<learn::InternalModel> m) : m_(std::move(m)) {}
+  int stateDim() const override { return m_->info().state_dim; }
+  int actionDim() const override { return m_->info().action_dim; }
+  void rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* traj) override {
+    torch::Tensor s = start.reshape({1, -1}).expand({actions.size(0), stateDim()});
+    std::vector<torch::Tensor> out;
+    for (int64_t t = 0; t < actions.size(1); ++t) {
+      s = m_->predictNext(s, actions.select(1, t));
+      out.push_back(s);
+    }
+    *traj = torch::stack(out, 1).detach();
+  }
+
+ private:
+  std::shared_ptr<learn::InternalModel> m_;
+};
+
+double sgemmGflops() {
+  const torch::Tensor a = torch::randn({600, 256}), b = torch::randn({256, 256});
+  torch::Tensor c = torch::empty({600, 256});
+  std::vector<double> rates;
+  for (int rep = 0; rep < 7; ++rep) {
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < 200; ++i) torch::mm_out(c, a, b);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    rates.push_back(200 * 2.0 * 600 * 256 * 256 / s / 1e9);
+  }
+  return medianOf(rates);
+}
+
+}  // namespace
+
+int benchPlan(const Args& args) {
+  torch::set_num_threads(1);
+  std::vector<std::string> hands = words(args.get("hand", "myohand"));
+  if (hands.size() == 1 && hands[0] == "all") hands = {"robotiq", "allegro", "shadow", "myohand", "xhand"};
+  std::vector<std::string> settings = words(args.get("setting", "sequential"));
+  if (settings.size() == 1 && settings[0] == "all") settings = {"quasi_static", "sequential"};
+  std::vector<std::string> methods = words(args.get("method", "modex"));
+  if (methods.size() == 1 && methods[0] == "all") methods = plan::methodNames();
+  const int repeats = static_cast<int>(args.number("repeats", 15));
+  const bool naive = args.get("naive", "true") != "false";
+  const double sgemm = sgemmGflops();
+  std::printf("bench sgemm gflops=%.1f shape=600x256x256 threads=1 openblas_threads=%s\n", sgemm,
+              std::getenv("OPENBLAS_NUM_THREADS") ? std::getenv("OPENBLAS_NUM_THREADS") : "default");
+  for (const auto& hand_name : hands) {
+    const HandDescription hand = loadHand(hand_name);
+    for (const auto& setting_name : settings) {
+      const Setting setting = parseSetting(setting_name);
+      const auto hidden = learn::defaultTrainConfig(learn::ModelKind::kForward, setting).hidden;
+      plan::ModelSet models;
+      models.forward = randomModel(hand, setting, learn::ModelKind::kForward, hidden);
+      models.inverse = randomModel(hand, setting, learn::ModelKind::kInverse, {256, 256, 256, 256});
+      models.simulator = SimModel::load(hand);
+      SimHand sim(models.simulator);
+      for (const auto& method_name : methods) {
+        const plan::Method method = plan::parseMethod(method_name);
+        plan::PlannerConfig cfg = plan::PlannerConfig::defaults(setting, hand.name);
+        cfg.epsilon = 0;  // time the full budget
+        plan::ReachPlanner planner(hand, setting, method, cfg, models);
+        const plan::LearnedDynamics flops_model(models.forward);
+        std::vector<double> ms;
+        long samples = 0;
+        for (int r = 0; r < repeats + 2; ++r) {
+          const torch::Tensor s = torch::rand({hand.state_dim}) * 0.04f + 0.03f;
+          const torch::Tensor t = torch::rand({hand.state_dim}) * 0.04f + 0.03f;
+          const plan::PlanResult p = planner.plan(s, t, &sim);
+          if (r >= 2) ms.push_back(p.compute_ms);  // two warm-up plans
+          samples = p.samples_used;
+        }
+        const double step_ms = medianOf(ms);
+        double flops = flops_model.flopsPerStep() * static_cast<double>(samples) * cfg.horizon;
+        if (method == plan::Method::kFmBgd) flops *= 3;  // forward and backward passes
+        if (method == plan::Method::kSimCem) flops = 0;  // no network
+        std::printf("bench plan hand=%s setting=%s method=%s ms_per_step=%.2f gflops=%.1f samples=%ld horizon=%d",
+                    hand.name.c_str(), setting_name.c_str(), method_name.c_str(), step_ms, flops / step_ms / 1e6,
+                    samples, cfg.horizon);
+        if (naive && (method == plan::Method::kModex || method == plan::Method::kFmCem)) {
+          NaiveDynamics slow(models.forward);
+          plan::CemOptimizer cem(cfg);
+          std::vector<double> slow_ms;
+          for (int r = 0; r < std::max(3, repeats / 3); ++r) {
+            const torch::Tensor s = torch::rand({hand.state_dim}) * 0.04f + 0.03f;
+            plan::ReachCost cost(torch::rand({hand.state_dim}) * 0.04f + 0.03f);
+            slow_ms.push_back(cem.plan(s, slow, cost, nullptr).compute_ms);
+          }
+          std::printf(" naive_ms_per_step=%.2f speedup=%.2f", medianOf(slow_ms), medianOf(slow_ms) / step_ms);
+        }
+        std::printf("\n");
+        std::fflush(stdout);
+      }
+    }
+  }
+  return 0;
+}
+
+// explore -> train -> reach, in-process: the README's main job.
+int reach(const Args& args) {
+  const HandDescription hand = loadHand(args.get("hand", "allegro"));
+  const Setting setting = parseSetting(args.get("setting", "quasi_static"));
+  const std::vector<std::string> methods = words(args.get("method", "modex,fm_cem"));
+  const int transitions = static_cast<int>(args.number("transitions", 5000));
+  plan::ReachEvalConfig eval;
+  eval.episodes = static_cast<int>(args.number("episodes", 20));
+  eval.max_steps = static_cast<int>(args.number("max-steps", 0));
+  eval.seed = static_cast<std::uint64_t>(args.number("seed", 0));
+  const auto sim = SimModel::load(hand);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto seconds = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+
+  ExploreConfig e;
+  e.setting = setting;
+  e.transitions = transitions;
+  e.seed = 1;
+  const TransitionSet data = explore(sim, e);
+  e.seed = 2;
+  e.transitions = std::max(500, transitions / 10);
+  const TransitionSet held_out = explore(sim, e);
+  std::printf("[%5.1fs] explored %zu %s transitions on %s (+%zu held out for targets)\n", seconds(), data.size(),
+              settingName(setting).c_str(), hand.name.c_str(), held_out.size());
+  std::fflush(stdout);
+
+  plan::ModelSet models;
+  models.simulator = sim;
+  auto trainKind = [&](learn::ModelKind kind) {
+    Args a = args;
+    a.options["kind"] = learn::modelKindName(kind);
+    learn::TrainConfig cfg = trainConfigFrom(a, setting);
+    if (!args.options.count("lr")) cfg.learning_rate = 1e-3;  // small data, short runs: a larger step
+    if (!args.options.count("epochs")) cfg.epochs = setting == Setting::kQuasiStatic ? 150 : 40;
+    const learn::TrainResult r = learn::train(data, cfg);
+    std::printf("[%5.1fs] trained %s model: %d epochs, validation %s %.3g\n", seconds(),
+                learn::modelKindName(kind).c_str(), r.epochs_run,
+                kind == learn::ModelKind::kForward ? "one-step MSE (m^2)" : "action MAE",
+                r.history.back().validation_mse_m2);
+    std::fflush(stdout);
+    return std::make_shared<learn::InternalModel>(r.info, r.net);
+  };
+  models.forward = trainKind(learn::ModelKind::kForward);
+  if (std::find(methods.begin(), methods.end(), "modex") != methods.end()) {
+    models.inverse = trainKind(learn::ModelKind::kInverse);
+  }
+  const auto targets = plan::drawTargets(held_out, eval.episodes, 3);
+  for (const auto& name : methods) {
+    const plan::Method method = plan::parseMethod(name);
+    const plan::PlannerConfig cfg = plan::PlannerConfig::defaults(setting, hand.name);
+    const plan::ReachSummary s = plan::evaluateReach(hand, setting, method, cfg, models, targets, eval);
+    std::printf("reach hand=%s setting=%s method=%s episodes=%d success_rate=%.0f%% reach_error_cm=%.2f "
+                "authors_error_cm=%.2f planning_samples=%ld ms_per_step=%.1f train_transitions=%zu\n",
+                hand.name.c_str(), settingName(setting).c_str(), name.c_str(), s.episodes, s.success_rate,
+                s.reach_error_cm, s.authors_error_cm, s.planning_samples, s.ms_per_step, data.size());
+    std::fflush(stdout);
+  }
+  std::printf("[%5.1fs] done. reach_error_cm: mean over fingertips of the fingertip-target distance; "
+              "success: below %.2f cm\n", seconds(), 100 * hand.success_threshold_m);
+  return 0;
+}
+
+}  // namespace modex::cli
