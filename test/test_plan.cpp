@@ -1,0 +1,210 @@
+// The planners: CEM converges on a known quadratic, an exact inverse model
+// makes bidirectional planning converge in one iteration, RS and BGD lower
+// the cost, and MPC with a small trained model reaches targets in sim.
+#include <gtest/gtest.h>
+
+#include "modex/core/error.h"
+#include "modex/core/explore.h"
+#include "modex/learn/trainer.h"
+#include "modex/plan/reach_eval.h"
+
+using namespace modex;
+using namespace modex::plan;
+
+namespace {
+
+// s' = s + 0.1 * a: linear, smooth, differentiable (2 states, 2 actions).
+class LinearDynamics : public Dynamics {
+ public:
+  int stateDim() const override { return 2; }
+  int actionDim() const override { return 2; }
+  void rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* traj) override {
+    *traj = (start.reshape({1, 1, 2}) + 0.1 * actions.cumsum(1)).detach();
+  }
+  torch::Tensor rolloutDifferentiable(const torch::Tensor& start, const torch::Tensor& actions) override {
+    return start.reshape({1, 1, 2}) + 0.1 * actions.cumsum(1);
+  }
+};
+
+// cost = || a - a* ||^2 summed over the horizon: a known quadratic
+class QuadraticCost : public Cost {
+ public:
+  explicit QuadraticCost(torch::Tensor best) : best_(std::move(best)) {}
+  torch::Tensor evaluate(const torch::Tensor&, const torch::Tensor& actions) override {
+    return (actions - best_.unsqueeze(0)).pow(2).sum({1, 2});
+  }
+
+ private:
+  torch::Tensor best_;
+};
+
+PlannerConfig smallConfig() {
+  PlannerConfig c = PlannerConfig::defaults(Setting::kSequential);
+  c.horizon = 2;
+  c.samples = 300;
+  c.elites = 20;
+  c.iterations = 12;
+  c.epsilon = 0;
+  return c;
+}
+
+}  // namespace
+
+TEST(Cem, ConvergesOnAKnownQuadratic) {
+  const torch::Tensor best = torch::tensor({{0.3f, -0.6f}, {-0.2f, 0.5f}});
+  QuadraticCost cost(best);
+  LinearDynamics dyn;
+  CemOptimizer cem(smallConfig());
+  const PlanResult r = cem.plan(torch::zeros({2}), dyn, cost, nullptr);
+  EXPECT_LT((r.actions - best).abs().max().item<double>(), 0.03);
+  EXPECT_LT(r.cost, 1e-3);
+  EXPECT_EQ(r.samples_used, 300 * 12);
+  EXPECT_EQ(r.iterations, 12);
+}
+
+TEST(Cem, StopsEarlyWhenTheVarianceCollapses) {
+  QuadraticCost cost(torch::zeros({2, 2}));
+  LinearDynamics dyn;
+  PlannerConfig c = smallConfig();
+  c.epsilon = 1e-2;
+  CemOptimizer cem(c);
+  const PlanResult r = cem.plan(torch::zeros({2}), dyn, cost, nullptr);
+  EXPECT_LT(r.iterations, 12);
+  EXPECT_LT((r.actions).abs().max().item<double>(), 0.1);
+}
+
+TEST(Cem, WithAnExactInversePriorBidirectionalPlanningConvergesInOneIteration) {
+  const torch::Tensor best = torch::tensor({{0.3f, -0.6f}, {0.3f, -0.6f}});
+  QuadraticCost cost(best);
+  LinearDynamics dyn;
+  PlannerConfig c = smallConfig();
+  c.iterations = 1;
+  // the exact inverse model: mean at the optimum, the small variance its sigma would give
+  Prior prior{best.clone(), torch::full({2, 2}, 1e-4)};
+  CemOptimizer with_prior(c);
+  const PlanResult r = with_prior.plan(torch::zeros({2}), dyn, cost, &prior);
+  EXPECT_LT(r.cost, 1e-3);
+  CemOptimizer without(c);
+  const double blind = without.plan(torch::zeros({2}), dyn, cost, nullptr).cost;
+  EXPECT_GT(blind, 20 * r.cost) << "one iteration from N(0, 1) should not get there; with the prior: " << r.cost;
+}
+
+TEST(Cem, SamplesStayInsideTheActionBounds) {
+  class Spy : public Cost {
+   public:
+    torch::Tensor evaluate(const torch::Tensor&, const torch::Tensor& a) override {
+      max_abs = std::max(max_abs, a.abs().max().item<double>());
+      return a.sum({1, 2});
+    }
+    double max_abs = 0;
+  } spy;
+  LinearDynamics dyn;
+  PlannerConfig c = smallConfig();
+  c.initial_variance = 25.0;
+  CemOptimizer cem(c);
+  const PlanResult r = cem.plan(torch::zeros({2}), dyn, spy, nullptr);
+  EXPECT_LE(spy.max_abs, 1.0);
+  EXPECT_LT(r.actions.max().item<double>(), -0.9) << "the optimum is the lower bound";
+}
+
+TEST(RandomShootingAndBgd, LowerTheCostOnASmoothProblem) {
+  LinearDynamics dyn;
+  ReachCost cost(torch::tensor({0.1f, -0.15f}));
+  const torch::Tensor start = torch::zeros({2});
+  const torch::Tensor zero_actions = torch::zeros({1, 2, 2});
+  torch::Tensor traj;
+  dyn.rollout(start, zero_actions, &traj);
+  const double idle = cost.evaluate(traj, zero_actions).item<double>();
+  PlannerConfig c = smallConfig();
+  c.rs_samples = 2000;
+  c.bgd_steps = 60;
+  c.bgd_batch = 8;
+  c.bgd_learning_rate = 0.1;
+  const PlanResult rs = RandomShooting(c).plan(start, dyn, cost, nullptr);
+  const PlanResult bgd = BatchGradientDescent(c).plan(start, dyn, cost, nullptr);
+  EXPECT_LT(rs.cost, 0.5 * idle);
+  EXPECT_LT(bgd.cost, 0.5 * idle);
+  EXPECT_EQ(rs.samples_used, 2000);
+  EXPECT_EQ(bgd.samples_used, 8 * 60);
+  EXPECT_LE(bgd.actions.abs().max().item<double>(), 1.0);
+}
+
+TEST(Planner, MethodsConfigurationAndTargetsAreChecked) {
+  EXPECT_EQ(parseMethod("fm_bgd"), Method::kFmBgd);
+  EXPECT_THROW(parseMethod("cem"), Error);
+  PlannerConfig c = PlannerConfig::defaults(Setting::kQuasiStatic, "myohand");
+  EXPECT_EQ(c.horizon, 1);
+  EXPECT_EQ(c.samples, 400);
+  EXPECT_EQ(c.iterations, 5);
+  EXPECT_DOUBLE_EQ(c.beta, 0.1);
+  EXPECT_DOUBLE_EQ(c.prior_variance_fallback, 0.45);
+  c.elites = 0;
+  EXPECT_THROW(c.validate(Method::kModex), Error);
+  const HandDescription hand = loadHand("allegro");
+  try {
+    checkedTarget(std::vector<double>(11, 0.0), hand);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("needs 12"), std::string::npos) << e.what();
+  }
+  std::vector<double> nan(12, 0.0);
+  nan[5] = std::nan("");
+  EXPECT_THROW(checkedTarget(nan, hand), Error);
+  ModelSet none;
+  EXPECT_THROW(ReachPlanner(hand, Setting::kQuasiStatic, Method::kFmCem, PlannerConfig::defaults(Setting::kQuasiStatic), none), Error);
+  none.simulator = SimModel::load(hand);
+  EXPECT_NO_THROW(ReachPlanner(hand, Setting::kQuasiStatic, Method::kSimCem, PlannerConfig::defaults(Setting::kQuasiStatic), none));
+}
+
+TEST(Metrics, ReachErrorsOnHandMadeCases) {
+  // two fingertips: one on target, one 3-4-0 = 5 cm away
+  const torch::Tensor target = torch::zeros({6});
+  const torch::Tensor state = torch::tensor({0.f, 0.f, 0.f, 0.03f, 0.04f, 0.f});
+  EXPECT_NEAR(meanFingertipDistance(state, target), 0.025, 1e-7);
+  EXPECT_NEAR(authorsReachError(state, target), 0.01, 1e-7);
+  ReachCost cost(target, 0.5);
+  const torch::Tensor traj = torch::stack({state, state}).unsqueeze(0);  // [1, 2, 6]
+  EXPECT_NEAR(cost.evaluate(traj, torch::zeros({1, 2, 1})).item<double>(), 0.05 * 1.5, 1e-6);
+}
+
+// End to end on a real hand model: small data, small networks, MPC in sim.
+TEST(ReachInSim, ModexWithASmallTrainedModelReachesTargets) {
+  const HandDescription hand = loadHand("allegro");
+  const auto sim = SimModel::load(hand);
+  ExploreConfig e;
+  e.setting = Setting::kQuasiStatic;
+  e.transitions = 3000;
+  e.seed = 1;
+  const TransitionSet data = explore(sim, e);
+  e.seed = 2;
+  e.transitions = 300;
+  const TransitionSet held = explore(sim, e);
+  ModelSet models;
+  models.simulator = sim;
+  for (auto kind : {learn::ModelKind::kForward, learn::ModelKind::kInverse}) {
+    learn::TrainConfig cfg = learn::defaultTrainConfig(kind, Setting::kQuasiStatic);
+    cfg.hidden = {128, 128};
+    cfg.epochs = 60;
+    cfg.learning_rate = 1e-3;
+    const learn::TrainResult r = learn::train(data, cfg);
+    (kind == learn::ModelKind::kForward ? models.forward : models.inverse) =
+        std::make_shared<learn::InternalModel>(r.info, r.net);
+  }
+  const auto targets = drawTargets(held, 10, 3);
+  ReachEvalConfig eval;
+  eval.episodes = 10;
+  const PlannerConfig cfg = PlannerConfig::defaults(Setting::kQuasiStatic, "allegro");
+  const ReachSummary s = evaluateReach(hand, Setting::kQuasiStatic, Method::kModex, cfg, models, targets, eval);
+  EXPECT_GE(s.success_rate, 70.0);
+  EXPECT_LT(s.reach_error_cm, 1.5);
+  EXPECT_EQ(s.planning_samples, 2000);
+  // doing nothing is far worse: the targets are not the start pose
+  double idle = 0;
+  SimHand hand_sim(sim);
+  for (int i = 0; i < 10; ++i) {
+    startEpisode(hand_sim, Setting::kQuasiStatic, i);
+    SimEnvironment env(&hand_sim, Setting::kQuasiStatic);
+    idle += meanFingertipDistance(env.observe(), targets[i]);
+  }
+  EXPECT_GT(100 * idle / 10, 2 * s.reach_error_cm);
+}
