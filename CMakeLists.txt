@@ -19,7 +19,7 @@ find_package(urdfdom REQUIRED)
 
 add_message_files(FILES HandState.msg HandCommand.msg Transition.msg TrainProgress.msg)
 add_service_files(FILES GetHandInfo.srv ResetHand.srv StepHand.srv SetActuatorFault.srv
-  TrainModel.srv FineTuneModel.srv)
+  TrainModel.srv FineTuneModel.srv PlanReach.srv Reach.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs)
 
 catkin_package(
@@ -77,6 +77,8 @@ foreach(node sim_hand_node random_driver_node explorer_node)
 endforeach()
 add_executable(trainer_node src/nodes/trainer_node.cpp)
 target_link_libraries(trainer_node modex_ros modex_learn)
+add_executable(planner_node src/nodes/planner_node.cpp)
+target_link_libraries(planner_node modex_ros modex_plan)
 
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
@@ -92,6 +94,8 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_plan modex_plan gtest_main)
   add_rostest_gtest(test_sim_hand_node test/sim_hand_node.test test/test_sim_hand_node.cpp)
   target_link_libraries(test_sim_hand_node modex_ros ${GTEST_LIBRARIES})
+  add_rostest_gtest(test_planner_node test/planner_node.test test/test_planner_node.cpp)
+  target_link_libraries(test_planner_node modex_ros modex_plan ${GTEST_LIBRARIES})
   add_rostest_gtest(test_pipeline test/pipeline.test test/test_pipeline.cpp)
   target_link_libraries(test_pipeline modex_ros modex_learn ${GTEST_LIBRARIES})
 endif()

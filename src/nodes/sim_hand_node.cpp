@@ -40,7 +40,8 @@ class SimHandNode {
     world_frame_ = pnh.param<std::string>("world_frame", "world");
     hand_->reset(static_cast<std::uint64_t>(pnh.param("seed", 0)));
 
-    state_pub_ = nh.advertise<modex::HandState>("state", 10);
+    // latched: a node that subscribes late (a planner, in lockstep) still gets the current state
+    state_pub_ = nh.advertise<modex::HandState>("state", 10, true);
     joint_pub_ = nh.advertise<sensor_msgs::JointState>("joint_states", 10);
     if (mode_ == "lockstep") clock_pub_ = nh.advertise<rosgraph_msgs::Clock>("/clock", 10);
     command_sub_ = nh.subscribe("command", 10, &SimHandNode::onCommand, this);

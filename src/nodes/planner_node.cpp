@@ -1,0 +1,320 @@
+// planner_node: the internal-model planner behind ROS services.
+//   ~plan  (modex/PlanReach)  one-shot plan from the hand's current state
+//   ~reach (modex/Reach)      MPC until the hand's threshold, max steps, timeout or ~stop
+//   ~stop  (std_srvs/Trigger) ends a running reach after its current step
+//   ~markers (visualization_msgs/MarkerArray): the target and the imagined best trajectory
+// It talks to any hand node through the hand interface (`hand` namespace by
+// default): in lockstep it executes with `step`, otherwise it publishes
+// `command` and waits for a fresh `state`. Models: ~forward_model and
+// ~inverse_model (files), loaded on first use and again whenever the
+// parameters change; each is checked against the hand's get_info.
+#include <ros/ros.h>
+#include <std_srvs/Trigger.h>
+#include <visualization_msgs/MarkerArray.h>
+
+#include <atomic>
+#include <mutex>
+
+#include "modex/GetHandInfo.h"
+#include "modex/HandCommand.h"
+#include "modex/HandState.h"
+#include "modex/PlanReach.h"
+#include "modex/Reach.h"
+#include "modex/StepHand.h"
+#include "modex/core/error.h"
+#include "modex/plan/reach_planner.h"
+#include "modex/ros/conversions.h"
+
+namespace modex {
+
+// The hand as MPC sees it, through topics and services.
+class RosHand : public plan::HandEnvironment {
+ public:
+  RosHand(ros::NodeHandle& hand_nh, const modex::GetHandInfo::Response& info, Setting setting)
+      : info_(info), setting_(setting) {
+    state_sub_ = hand_nh.subscribe("state", 10, &RosHand::onState, this);
+    command_pub_ = hand_nh.advertise<modex::HandCommand>("command", 10);
+    step_client_ = hand_nh.serviceClient<modex::StepHand>("step");
+  }
+
+  void setSetting(Setting s) { setting_ = s; }
+  double controlPeriod() const {
+    return (setting_ == Setting::kQuasiStatic ? info_.skip_frames_quasi_static : info_.skip_frames_sequential) *
+           info_.timestep;
+  }
+
+  torch::Tensor observe() override {
+    const ros::WallTime give_up = ros::WallTime::now() + ros::WallDuration(std::max(1.0, 5 * controlPeriod()));
+    while (ros::WallTime::now() < give_up) {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (fresh_ && latest_.fingertips.size() * 3 == static_cast<size_t>(info_.state_dim)) {
+          const Eigen::VectorXd v = ros_bridge::fingertipVector(latest_);
+          std::vector<float> f(v.data(), v.data() + v.size());
+          return torch::tensor(f);
+        }
+      }
+      ros::WallDuration(0.002).sleep();
+    }
+    throw Error("the hand published no fresh state on " + state_sub_.getTopic() + " (stopped, or never started)");
+  }
+
+  void apply(const torch::Tensor& action) override {
+    const torch::Tensor a = action.to(torch::kFloat64).contiguous();
+    std::vector<double> v(a.data_ptr<double>(), a.data_ptr<double>() + a.numel());
+    for (double& x : v) {
+      if (!std::isfinite(x)) throw Error("refusing to send a non-finite action");
+      x = std::clamp(x, -1.0, 1.0);
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      fresh_ = false;
+    }
+    modex::StepHand s;
+    s.request.action = v;
+    s.request.steps = 1;
+    s.request.setting = settingName(setting_);
+    if (step_client_.exists() && step_client_.call(s) && s.response.success) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      latest_ = s.response.state;
+      fresh_ = true;
+      return;
+    }
+    modex::HandCommand cmd;  // a realtime or real hand: command, then wait a control period
+    cmd.header.stamp = ros::Time::now();
+    cmd.action = v;
+    command_pub_.publish(cmd);
+    ros::WallDuration(controlPeriod()).sleep();
+  }
+
+ private:
+  void onState(const modex::HandState::ConstPtr& msg) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    latest_ = *msg;
+    fresh_ = true;
+  }
+
+  modex::GetHandInfo::Response info_;
+  Setting setting_;
+  std::mutex mutex_;
+  modex::HandState latest_;
+  bool fresh_ = false;
+  ros::Subscriber state_sub_;
+  ros::Publisher command_pub_;
+  ros::ServiceClient step_client_;
+};
+
+class PlannerNode {
+ public:
+  PlannerNode(ros::NodeHandle& nh, ros::NodeHandle& pnh) : pnh_(pnh) {
+    const std::string hand_ns = pnh.param<std::string>("hand_namespace", "hand");
+    hand_nh_ = ros::NodeHandle(hand_ns);
+    setting_ = parseSetting(pnh.param<std::string>("setting", "quasi_static"));
+    ros::ServiceClient info = hand_nh_.serviceClient<modex::GetHandInfo>("get_info");
+    modex::GetHandInfo srv;
+    if (!info.waitForExistence(ros::Duration(pnh.param("wait_for_hand", 30.0))) || !info.call(srv)) {
+      throw Error("no hand answered " + info.getService());
+    }
+    info_ = srv.response;
+    hand_.name = info_.name;
+    hand_.state_dim = info_.state_dim;
+    hand_.action_dim = info_.action_dim;
+    hand_.hand_frame = info_.hand_frame;
+    hand_.success_threshold_m = info_.success_threshold_m;
+    env_ = std::make_unique<RosHand>(hand_nh_, info_, setting_);
+    markers_ = pnh.advertise<visualization_msgs::MarkerArray>("markers", 1, true);
+    services_.push_back(pnh.advertiseService("plan", &PlannerNode::onPlan, this));
+    services_.push_back(pnh.advertiseService("reach", &PlannerNode::onReach, this));
+    services_.push_back(pnh.advertiseService("stop", &PlannerNode::onStop, this));
+    ROS_INFO("planner_node: hand '%s' (%d fingertips, %d actions), %s setting", hand_.name.c_str(),
+             hand_.state_dim / 3, hand_.action_dim, settingName(setting_).c_str());
+  }
+
+ private:
+  // (Re)loads models and the planner for a method when parameters changed.
+  plan::ReachPlanner& plannerFor(const std::string& method_name) {
+    const plan::Method method = plan::parseMethod(method_name.empty() ? pnh_.param<std::string>("method", "modex")
+                                                                      : method_name);
+    const std::string fwd = pnh_.param<std::string>("forward_model", ""), inv = pnh_.param<std::string>("inverse_model", "");
+    if (fwd != forward_path_ || inv != inverse_path_) {
+      planners_.clear();
+      models_ = plan::ModelSet();
+      forward_path_ = fwd;
+      inverse_path_ = inv;
+    }
+    if (!models_.forward && !fwd.empty()) {
+      models_.forward = std::make_shared<learn::InternalModel>(learn::loadModel(fwd));
+      models_.forward->checkFor(hand_, learn::ModelKind::kForward, fwd);
+    }
+    if (!models_.inverse && !inv.empty()) {
+      models_.inverse = std::make_shared<learn::InternalModel>(learn::loadModel(inv));
+      models_.inverse->checkFor(hand_, learn::ModelKind::kInverse, inv);
+    }
+    if (method != plan::Method::kSimCem && !models_.forward) {
+      throw Error("no forward model: set ~forward_model to a model file (see modex train / trainer_node)");
+    }
+    if (method == plan::Method::kModex && !models_.inverse) {
+      throw Error("modex needs an inverse model: set ~inverse_model");
+    }
+    if (method == plan::Method::kSimCem) {
+      throw Error("sim_cem plans with the simulator itself; use it in-process (modex eval reach), not through ROS");
+    }
+    auto it = planners_.find(method);
+    if (it == planners_.end()) {
+      plan::PlannerConfig cfg = plan::PlannerConfig::defaults(setting_, hand_.name);
+      cfg.horizon = pnh_.param("horizon", cfg.horizon);
+      cfg.iterations = pnh_.param("iterations", cfg.iterations);
+      cfg.samples = pnh_.param("samples", cfg.samples);
+      cfg.elites = pnh_.param("elites", cfg.elites);
+      cfg.beta = pnh_.param("beta", cfg.beta);
+      cfg.epsilon = pnh_.param("epsilon", cfg.epsilon);
+      cfg.rs_samples = pnh_.param("rs_samples", cfg.rs_samples);
+      it = planners_.emplace(method, std::make_unique<plan::ReachPlanner>(hand_, setting_, method, cfg, models_)).first;
+    }
+    return *it->second;
+  }
+
+  void publishMarkers(const torch::Tensor& target, const torch::Tensor& predicted) {
+    visualization_msgs::MarkerArray array;
+    const int fingers = hand_.state_dim / 3;
+    const torch::Tensor t = target.to(torch::kFloat64).contiguous();
+    for (int k = 0; k < fingers; ++k) {
+      visualization_msgs::Marker m;
+      m.header.frame_id = hand_.hand_frame;
+      m.header.stamp = ros::Time::now();
+      m.ns = "target";
+      m.id = k;
+      m.type = visualization_msgs::Marker::SPHERE;
+      m.pose.position.x = t[3 * k].item<double>();
+      m.pose.position.y = t[3 * k + 1].item<double>();
+      m.pose.position.z = t[3 * k + 2].item<double>();
+      m.pose.orientation.w = 1;
+      m.scale.x = m.scale.y = m.scale.z = 2 * hand_.success_threshold_m;
+      m.color.g = 0.9f;
+      m.color.a = 0.5f;
+      array.markers.push_back(m);
+      if (predicted.defined()) {
+        visualization_msgs::Marker line = m;
+        line.ns = "imagined";
+        line.type = visualization_msgs::Marker::LINE_STRIP;
+        line.pose = geometry_msgs::Pose();
+        line.pose.orientation.w = 1;
+        line.scale.x = 0.003;
+        line.color.g = 0.4f;
+        line.color.b = 1.0f;
+        line.color.a = 1.0f;
+        const torch::Tensor p = predicted.to(torch::kFloat64).contiguous();
+        for (int64_t h = 0; h < p.size(0); ++h) {
+          geometry_msgs::Point q;
+          q.x = p[h][3 * k].item<double>();
+          q.y = p[h][3 * k + 1].item<double>();
+          q.z = p[h][3 * k + 2].item<double>();
+          line.points.push_back(q);
+        }
+        array.markers.push_back(line);
+      }
+    }
+    markers_.publish(array);
+  }
+
+  bool onPlan(modex::PlanReach::Request& req, modex::PlanReach::Response& res) {
+    std::unique_lock<std::mutex> busy(busy_, std::try_to_lock);
+    res.success = false;
+    if (!busy.owns_lock()) {
+      res.message = "busy: a reach is running (call ~stop first)";
+      return true;
+    }
+    try {
+      const torch::Tensor target = plan::checkedTarget(req.target, hand_);
+      plan::ReachPlanner& planner = plannerFor(req.method);
+      const plan::PlanResult p = planner.plan(env_->observe(), target);
+      const torch::Tensor a = p.actions.to(torch::kFloat64).contiguous(), s = p.predicted.to(torch::kFloat64).contiguous();
+      res.horizon = static_cast<int>(p.actions.size(0));
+      res.actions.assign(a.data_ptr<double>(), a.data_ptr<double>() + a.numel());
+      res.predicted.assign(s.data_ptr<double>(), s.data_ptr<double>() + s.numel());
+      res.cost = p.cost;
+      res.compute_ms = p.compute_ms;
+      res.samples = p.samples_used;
+      res.success = true;
+      res.message = "planned with " + plan::methodName(planner.method());
+      publishMarkers(target, p.predicted);
+    } catch (const std::exception& e) {
+      res.message = e.what();
+      ROS_WARN("planner_node: plan failed: %s", e.what());
+    }
+    return true;
+  }
+
+  bool onReach(modex::Reach::Request& req, modex::Reach::Response& res) {
+    std::unique_lock<std::mutex> busy(busy_, std::try_to_lock);
+    res.success = false;
+    if (!busy.owns_lock()) {
+      res.message = "busy: a reach is running (call ~stop first)";
+      return true;
+    }
+    stop_ = false;
+    try {
+      const torch::Tensor target = plan::checkedTarget(req.target, hand_);
+      plan::ReachPlanner& planner = plannerFor(req.method);
+      plan::MpcConfig mpc;
+      mpc.max_steps = req.max_steps > 0 ? req.max_steps
+                                        : pnh_.param("max_steps", setting_ == Setting::kQuasiStatic ? 1 : 50);
+      mpc.success_threshold_m = hand_.success_threshold_m;
+      const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(req.timeout > 0 ? req.timeout : 1e9);
+      std::atomic<bool> stop_or_timeout{false};
+      const plan::MpcResult r = planner.reach(*env_, target, mpc, &stop_or_timeout, [&](const plan::PlanResult& p) {
+        publishMarkers(target, p.predicted);
+        if (stop_ || ros::WallTime::now() > deadline || !ros::ok()) stop_or_timeout = true;
+      });
+      res.success = true;
+      res.reached = r.success;
+      res.final_error_m = r.final_error_m;
+      res.steps = r.steps;
+      res.step_ms = r.step_ms;
+      res.message = std::string(r.success ? "reached" : (r.stopped ? "stopped" : "not reached")) + " after " +
+                    std::to_string(r.steps) + " steps, error " + std::to_string(100 * r.final_error_m) + " cm";
+      ROS_INFO("planner_node: reach %s", res.message.c_str());
+    } catch (const std::exception& e) {
+      res.message = e.what();
+      ROS_WARN("planner_node: reach failed: %s", e.what());
+    }
+    return true;
+  }
+
+  bool onStop(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res) {
+    stop_ = true;
+    res.success = true;
+    res.message = "a running reach stops after its current step";
+    return true;
+  }
+
+  ros::NodeHandle pnh_, hand_nh_;
+  modex::GetHandInfo::Response info_;
+  HandDescription hand_;
+  Setting setting_;
+  std::unique_ptr<RosHand> env_;
+  std::string forward_path_, inverse_path_;
+  plan::ModelSet models_;
+  std::map<plan::Method, std::unique_ptr<plan::ReachPlanner>> planners_;
+  std::mutex busy_;
+  std::atomic<bool> stop_{false};
+  ros::Publisher markers_;
+  std::vector<ros::ServiceServer> services_;
+};
+
+}  // namespace modex
+
+int main(int argc, char** argv) {
+  ros::init(argc, argv, "planner");
+  ros::NodeHandle nh, pnh("~");
+  ros::AsyncSpinner spinner(3);  // state, a long reach, and stop at once
+  spinner.start();
+  try {
+    modex::PlannerNode node(nh, pnh);
+    ros::waitForShutdown();
+  } catch (const std::exception& e) {
+    ROS_FATAL("planner_node: %s", e.what());
+    return 1;
+  }
+  return 0;
+}
