@@ -67,7 +67,7 @@ add_dependencies(modex_ros ${PROJECT_NAME}_generate_messages_cpp)
 
 # --- the command-line tool: `rosrun modex modex <subcommand>`, no ROS master needed ---
 add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp src/tools/cmd_learn.cpp
-  src/tools/cmd_plan.cpp)
+  src/tools/cmd_plan.cpp src/tools/cmd_eval.cpp)
 set_target_properties(modex_cli PROPERTIES OUTPUT_NAME modex)
 target_link_libraries(modex_cli modex_ros modex_plan)
 

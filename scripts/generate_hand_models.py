@@ -21,8 +21,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 # --------------------------------------------------------------------------- tree
 class Joint:
-    def __init__(self, name, axis, lo, hi):
-        self.name, self.axis, self.range = name, axis, (lo, hi)
+    def __init__(self, name, axis, lo, hi, damping=None):
+        self.name, self.axis, self.range, self.damping = name, axis, (lo, hi), damping
 
 
 class Geom:
@@ -137,7 +137,8 @@ class Hand:
         ind = "  " * depth
         out.append('%s<body name="%s" pos="%s" quat="%s">' % (ind, b.name, fmt(b.pos), fmt(b.quat)))
         for j in b.joints:
-            out.append('%s  <joint name="%s" axis="%s" range="%s"/>' % (ind, j.name, fmt(j.axis), fmt(j.range)))
+            extra = ' damping="%.6g"' % j.damping if j.damping is not None else ""
+            out.append('%s  <joint name="%s" axis="%s" range="%s"%s/>' % (ind, j.name, fmt(j.axis), fmt(j.range), extra))
         for i, g in enumerate(b.geoms):
             attrs = 'name="%s_g%d" type="%s" mass="%.6g" %s' % (b.name, i, g.kind, g.mass, self._collision_attrs(finger))
             if g.kind == "capsule":
@@ -305,7 +306,8 @@ def robotiq():
     scissors = [a for a in acts if "scissor" in a]
     hinges = [a for a in acts if "scissor" not in a]
     palm = Body("palm", (0, 0, 0), geoms=[box((0, -0.02, 0), (0.05, 0.035, 0.05), 1.25)], children=[f1, f2, mid])
-    return Hand("robotiq", palm, "palm", scissors + hinges, 'damping="0.08" armature="0.001" frictionloss="0.001"')
+    # overdamped like the real gripper's worm-geared fingers (damping / kp = 0.075 s)
+    return Hand("robotiq", palm, "palm", scissors + hinges, 'damping="0.15" armature="0.002" frictionloss="0.001"')
 
 
 def shadow():
@@ -358,11 +360,16 @@ def shadow():
                   geoms=[sphere((0, 0, 0), 0.008, 0.01)], children=[thproximal])
     palm = Body("palm", (0, 0, 0.034), geoms=[box((0.011, 0, 0.038), (0.032, 0.0111, 0.038), 0.3)],
                 children=[ff, mf, rf, lf, thbase])
-    wrist = Body("wrist", (0.01, 0, 0.21301), joints=[Joint("WRJ2", (0, 1, 0), -0.5236, 0.1745), Joint("WRJ1", (1, 0, 0), -0.6981, 0.4887)],
+    # the wrist carries the whole hand: damped to about twice critical, or the hand swings
+    wrist = Body("wrist", (0.01, 0, 0.21301), joints=[Joint("WRJ2", (0, 1, 0), -0.5236, 0.1745, damping=0.6),
+                                                      Joint("WRJ1", (1, 0, 0), -0.6981, 0.4887, damping=0.5)],
                  geoms=[capsule((-0.015, 0, 0), (0.015, 0, 0), 0.012, 0.1)], children=[palm])
     forearm = Body("forearm", (0, 0, 0), geoms=[capsule((0, 0, 0.03), (0, 0, 0.17), 0.035, 3.0)], children=[wrist])
     acts += th_a + ff_a + mf_a + rf_a + lf_a
-    return Hand("shadow", forearm, "palm", acts, 'damping="0.05" armature="0.0002" frictionloss="0.01"', tendons=tendons)
+    # Overdamped fingers (time constant damping / kp = 0.1 s, settled within the
+    # 0.4 s quasi-static hold): the real hand's tendon drives are slow, and a
+    # fingertip-only state cannot predict an oscillating finger.
+    return Hand("shadow", forearm, "palm", acts, 'damping="0.1" armature="0.001" frictionloss="0.01"', tendons=tendons)
 
 
 def xhand():

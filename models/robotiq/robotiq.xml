@@ -5,7 +5,7 @@
   <size nconmax="400" njmax="1600" nstack="1000000"/>
   <visual><global offwidth="800" offheight="800"/></visual>
   <default>
-    <joint solreflimit="0.004 1" damping="0.08" armature="0.001" frictionloss="0.001"/>
+    <joint solreflimit="0.004 1" damping="0.15" armature="0.002" frictionloss="0.001"/>
     <geom condim="3" friction="1 0.005 0.0001" solref="0.01 1" rgba="0.75 0.75 0.78 1"/>
     <site size="0.004" rgba="1 0.2 0.2 1"/>
   </default>

@@ -5,7 +5,7 @@
   <size nconmax="400" njmax="1600" nstack="1000000"/>
   <visual><global offwidth="800" offheight="800"/></visual>
   <default>
-    <joint solreflimit="0.004 1" damping="0.05" armature="0.0002" frictionloss="0.01"/>
+    <joint solreflimit="0.004 1" damping="0.1" armature="0.001" frictionloss="0.01"/>
     <geom condim="3" friction="1 0.005 0.0001" solref="0.01 1" rgba="0.75 0.75 0.78 1"/>
     <site size="0.004" rgba="1 0.2 0.2 1"/>
   </default>
@@ -20,8 +20,8 @@
     <body name="forearm" pos="0 0 0" quat="1 0 0 0">
       <geom name="forearm_g0" type="capsule" mass="3" contype="1024" conaffinity="0" fromto="0 0 0.03 0 0 0.17" size="0.035"/>
       <body name="wrist" pos="0.01 0 0.21301" quat="1 0 0 0">
-        <joint name="WRJ2" axis="0 1 0" range="-0.5236 0.1745"/>
-        <joint name="WRJ1" axis="1 0 0" range="-0.6981 0.4887"/>
+        <joint name="WRJ2" axis="0 1 0" range="-0.5236 0.1745" damping="0.6"/>
+        <joint name="WRJ1" axis="1 0 0" range="-0.6981 0.4887" damping="0.5"/>
         <geom name="wrist_g0" type="capsule" mass="0.1" contype="1024" conaffinity="0" fromto="-0.015 0 0 0.015 0 0" size="0.012"/>
         <body name="palm" pos="0 0 0.034" quat="1 0 0 0">
           <geom name="palm_g0" type="box" mass="0.3" contype="1024" conaffinity="0" pos="0.011 0 0.038" size="0.032 0.0111 0.038"/>

@@ -19,6 +19,7 @@ int bag(const Args& args);
 int ablationData(const Args& args);
 int benchPlan(const Args& args);
 int reach(const Args& args);
+int evalReach(const Args& args, char** argv);
 
 namespace {
 
@@ -45,7 +46,10 @@ const char* kUsage =
     "                                milliseconds per planning step on one core, and the sgemm rate\n"
     "  reach [--hand allegro] [--setting quasi_static] [--method modex,fm_cem] [--transitions N]\n"
     "        [--episodes E] [--max-steps K] [--epochs E] [--lr L]\n"
-    "                                explore -> train -> reach targets; prints success rate and reach error\n";
+    "                                explore -> train -> reach targets; prints success rate and reach error\n"
+    "  eval reach [--out docs/results] [--hands a,b] [--settings S,T] [--methods m,n] [--episodes 100]\n"
+    "        [--jobs 2] [--transitions-qs N] [--transitions-seq N] [--epochs-qs E] [--epochs-seq E]\n"
+    "                                the paper's Table 1 study, resumable; reach.csv and reach.md\n";
 
 int hands() {
   for (const auto& name : knownHands()) {
@@ -109,6 +113,7 @@ int main(int argc, char** argv) {
       return benchPlan(args);
     }
     if (cmd == "reach") return reach(args);
+    if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "reach") return evalReach(args, argv);
     std::fprintf(stderr, "modex: unknown subcommand '%s'\n%s", cmd.c_str(), kUsage);
     return 2;
   } catch (const std::exception& e) {

@@ -1,0 +1,306 @@
+// `modex eval reach`: the paper's Table 1 study, in-process and resumable.
+// Each (hand, setting) group runs in its own process (both cores: --jobs 2);
+// a group trains its models once (kept in <out>/models, reused on resume),
+// then evaluates every method, appending one row per finished cell to
+// <out>/cells/<hand>_<setting>.csv. A cell already there is not redone.
+// At the end the cells are merged into <out>/reach.csv and <out>/reach.md.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "cli_args.h"
+#include "modex/core/explore.h"
+#include "modex/learn/trainer.h"
+#include "modex/plan/reach_eval.h"
+
+namespace fs = std::filesystem;
+
+namespace modex::cli {
+
+learn::TrainConfig trainConfigFrom(const Args& args, Setting setting);
+
+namespace {
+
+std::vector<std::string> list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  for (std::string item; std::getline(in, item, ',');) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+const char* kCsvHeader = "hand,setting,method,success_rate,reach_error_cm,planning_samples,ms_per_step,train_transitions,"
+                         "episodes,authors_error_cm";
+
+// The paper's Table 1: S.R. %, R.E. cm, P.S.
+struct PaperCell {
+  double sr, re;
+  const char* ps;
+};
+const std::map<std::string, PaperCell>& paperTable() {
+  static const std::map<std::string, PaperCell> t = {
+      {"quasi_static/fm_rs/robotiq", {79, 0.80, "10k"}},   {"quasi_static/fm_rs/allegro", {49, 1.47, "10k"}},
+      {"quasi_static/fm_rs/shadow", {22, 1.78, "10k"}},    {"quasi_static/fm_rs/myohand", {34, 1.58, "10k"}},
+      {"quasi_static/fm_bgd/robotiq", {82, 0.76, "38.4k"}}, {"quasi_static/fm_bgd/allegro", {66, 1.33, "38.4k"}},
+      {"quasi_static/fm_bgd/shadow", {45, 1.50, "38.4k"}},  {"quasi_static/fm_bgd/myohand", {66, 1.13, "38.4k"}},
+      {"quasi_static/fm_cem/robotiq", {88, 0.77, "1.2k"}},  {"quasi_static/fm_cem/allegro", {70, 1.34, "1.2k"}},
+      {"quasi_static/fm_cem/shadow", {55, 1.45, "1.2k"}},   {"quasi_static/fm_cem/myohand", {77, 1.01, "2.0k"}},
+      {"quasi_static/modex/robotiq", {91, 0.72, "0.8k"}},   {"quasi_static/modex/allegro", {72, 1.32, "1.0k"}},
+      {"quasi_static/modex/shadow", {54, 1.47, "1.0k"}},    {"quasi_static/modex/myohand", {87, 0.87, "2.0k"}},
+      {"sequential/fm_rs/robotiq", {84, 0.76, "50k"}},      {"sequential/fm_rs/allegro", {53, 1.50, "50k"}},
+      {"sequential/fm_rs/shadow", {45, 1.60, "50k"}},       {"sequential/fm_rs/myohand", {7, 2.50, "50k"}},
+      {"sequential/fm_bgd/robotiq", {80, 0.83, "38.4k"}},   {"sequential/fm_bgd/allegro", {62, 1.38, "38.4k"}},
+      {"sequential/fm_bgd/shadow", {43, 1.56, "38.4k"}},    {"sequential/fm_bgd/myohand", {85, 1.20, "38.4k"}},
+      {"sequential/fm_cem/robotiq", {90, 0.74, "2.0k"}},    {"sequential/fm_cem/allegro", {86, 1.19, "2.0k"}},
+      {"sequential/fm_cem/shadow", {50, 1.52, "2.4k"}},     {"sequential/fm_cem/myohand", {77, 1.25, "2.4k"}},
+      {"sequential/modex/robotiq", {96, 0.51, "1.2k"}},     {"sequential/modex/allegro", {89, 1.16, "1.2k"}},
+      {"sequential/modex/shadow", {56, 1.48, "1.2k"}},      {"sequential/modex/myohand", {88, 1.18, "1.8k"}},
+  };
+  return t;
+}
+
+std::set<std::string> doneMethods(const std::string& csv) {
+  std::set<std::string> done;
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    const auto f = list(line);
+    if (f.size() >= 3) done.insert(f[2]);
+  }
+  return done;
+}
+
+// One (hand, setting) group: models, then every method not yet in its cell file.
+int runGroup(const Args& args, const std::string& hand_name, Setting setting, const fs::path& out) {
+  const HandDescription hand = loadHand(hand_name);
+  const auto sim = SimModel::load(hand);
+  const std::string tag = hand_name + "_" + settingName(setting);
+  const fs::path cells = out / "cells" / (tag + ".csv");
+  const auto methods = list(args.get("methods", "fm_rs,fm_bgd,fm_cem,modex,sim_cem"));
+  const auto done = doneMethods(cells.string());
+  std::vector<std::string> todo;
+  for (const auto& m : methods) {
+    if (!done.count(m)) todo.push_back(m);
+  }
+  if (todo.empty()) {
+    std::printf("[%s] all cells done\n", tag.c_str());
+    return 0;
+  }
+  const bool qs = setting == Setting::kQuasiStatic;
+  const int transitions = static_cast<int>(args.number(qs ? "transitions-qs" : "transitions-seq", qs ? 10000 : 20000));
+  ExploreConfig e;
+  e.setting = setting;
+  e.transitions = transitions;
+  e.seed = 1;
+  e.threads = 1;
+  const TransitionSet data = explore(sim, e);
+  e.seed = 2;
+  e.transitions = std::max(1000, transitions / 10);
+  const TransitionSet held_out = explore(sim, e);
+
+  plan::ModelSet models;
+  models.simulator = sim;
+  for (auto kind : {learn::ModelKind::kForward, learn::ModelKind::kInverse}) {
+    const fs::path path = out / "models" / (tag + "_" + learn::modelKindName(kind) + ".modex");
+    std::shared_ptr<learn::InternalModel> model;
+    if (fs::exists(path)) {
+      model = std::make_shared<learn::InternalModel>(learn::loadModel(path.string()));
+      std::printf("[%s] reusing %s\n", tag.c_str(), path.c_str());
+    } else {
+      Args a = args;
+      a.options["kind"] = learn::modelKindName(kind);
+      learn::TrainConfig cfg = trainConfigFrom(a, setting);
+      cfg.learning_rate = args.number("lr", 1e-3);
+      cfg.epochs = static_cast<int>(args.number(qs ? "epochs-qs" : "epochs-seq", qs ? 150 : 30));
+      cfg.checkpoint_path = path.string() + ".checkpoint";
+      const learn::TrainResult r = learn::train(data, cfg, {{"explore_seed", 1}, {"transitions", transitions}},
+                                                [&](const learn::EpochReport& rep) {
+                                                  if (rep.epoch % 10 == 0 || rep.epoch == rep.epochs) {
+                                                    std::printf("[%s] %s epoch %d/%d val %.4g eta %.0fs\n", tag.c_str(),
+                                                                learn::modelKindName(kind).c_str(), rep.epoch,
+                                                                rep.epochs, rep.validation_mse_m2, rep.eta_s);
+                                                    std::fflush(stdout);
+                                                  }
+                                                  return true;
+                                                });
+      learn::ModelInfo info = r.info;
+      learn::Mlp net = r.net;
+      learn::saveModel(path.string(), info, net);
+      fs::remove(cfg.checkpoint_path);
+      model = std::make_shared<learn::InternalModel>(info, net);
+    }
+    (kind == learn::ModelKind::kForward ? models.forward : models.inverse) = model;
+  }
+
+  const int episodes = static_cast<int>(args.number("episodes", 100));
+  const auto targets = plan::drawTargets(held_out, episodes, 3);
+  const bool fresh = !fs::exists(cells);
+  std::ofstream csv(cells, std::ios::app);
+  if (fresh) csv << kCsvHeader << "\n";
+  for (const auto& name : todo) {
+    const plan::Method method = plan::parseMethod(name);
+    plan::ReachEvalConfig eval;
+    // the slow cells (MuJoCo as the model; 50k-sample shooting; BGD's 100 gradient steps) get fewer episodes
+    const bool slow = method == plan::Method::kSimCem ||
+                      (!qs && (method == plan::Method::kFmRs || method == plan::Method::kFmBgd));
+    eval.episodes = slow ? std::min(episodes, static_cast<int>(args.number("slow-episodes", 20))) : episodes;
+    eval.max_steps = qs ? 1 : static_cast<int>(args.number("max-steps-seq", 30));
+    eval.seed = 0;
+    const auto t0 = std::chrono::steady_clock::now();
+    const plan::ReachSummary s = plan::evaluateReach(
+        hand, setting, method, plan::PlannerConfig::defaults(setting, hand_name), models, targets, eval,
+        [&](int d, int n) {
+          if (d % std::max(1, n / 5) == 0) {
+            const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            std::printf("[%s %s] episode %d/%d  %.0fs  eta %.0fs\n", tag.c_str(), name.c_str(), d, n, el,
+                        el / d * (n - d));
+            std::fflush(stdout);
+          }
+        });
+    char row[512];
+    std::snprintf(row, sizeof(row), "%s,%s,%s,%.1f,%.3f,%ld,%.2f,%zu,%d,%.3f", hand_name.c_str(),
+                  settingName(setting).c_str(), name.c_str(), s.success_rate, s.reach_error_cm, s.planning_samples,
+                  s.ms_per_step, data.size(), s.episodes, s.authors_error_cm);
+    csv << row << "\n";
+    csv.flush();
+    std::printf("[%s] cell %s\n", tag.c_str(), row);
+    std::fflush(stdout);
+  }
+  return 0;
+}
+
+void writeReport(const fs::path& out) {
+  std::vector<std::vector<std::string>> rows;
+  for (const auto& f : fs::directory_iterator(out / "cells")) {
+    std::ifstream in(f.path());
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line)) rows.push_back(list(line));
+  }
+  const std::vector<std::string> hands = {"robotiq", "allegro", "shadow", "myohand"},
+                                 methods = {"fm_rs", "fm_bgd", "fm_cem", "modex", "sim_cem"};
+  const std::map<std::string, std::string> label = {{"fm_rs", "FM+RS"},   {"fm_bgd", "FM+BGD"}, {"fm_cem", "FM+CEM"},
+                                                    {"modex", "MoDex"},   {"sim_cem", "SIM+CEM"}};
+  auto find = [&](const std::string& h, const std::string& s, const std::string& m) -> const std::vector<std::string>* {
+    for (const auto& r : rows) {
+      if (r.size() >= 10 && r[0] == h && r[1] == s && r[2] == m) return &r;
+    }
+    return nullptr;
+  };
+  std::ofstream csv(out / "reach.csv");
+  csv << kCsvHeader << "\n";
+  for (const auto& s : {"quasi_static", "sequential"}) {
+    for (const auto& h : hands) {
+      for (const auto& m : methods) {
+        if (const auto* r = find(h, s, m)) {
+          for (size_t i = 0; i < r->size(); ++i) csv << (i ? "," : "") << (*r)[i];
+          csv << "\n";
+        }
+      }
+    }
+  }
+  std::ofstream md(out / "reach.md");
+  md << "# Fingertip reach (the paper's Table 1): ours against the paper\n\n"
+     << "Each cell: S.R. (%) / R.E. (cm) / P.S. (samples per planning step). R.E. here is the mean over\n"
+     << "fingertips of the fingertip-target distance at the end of the episode (the authors' code divides the\n"
+     << "norm of the concatenated error by 5: that figure is in reach.csv as authors_error_cm). Paper figures\n"
+     << "in brackets. Generated by `modex eval reach`; ms/step is the median planning time per MPC step.\n\n";
+  for (const auto& s : {"quasi_static", "sequential"}) {
+    md << "## " << (std::string(s) == "quasi_static" ? "Quasi-static" : "Sequential") << "\n\n| method |";
+    for (const auto& h : hands) md << " " << h << " |";
+    md << "\n|---|";
+    for (size_t i = 0; i < hands.size(); ++i) md << "---|";
+    md << "\n";
+    for (const auto& m : methods) {
+      md << "| " << label.at(m) << " |";
+      for (const auto& h : hands) {
+        const auto* r = find(h, s, m);
+        const auto p = paperTable().find(std::string(s) + "/" + m + "/" + h);
+        char cell[256];
+        if (r) {
+          std::snprintf(cell, sizeof(cell), " %s / %s / %s", (*r)[3].c_str(), (*r)[4].c_str(), (*r)[5].c_str());
+        } else {
+          std::snprintf(cell, sizeof(cell), " -");
+        }
+        md << cell;
+        if (p != paperTable().end()) {
+          std::snprintf(cell, sizeof(cell), " (%g / %.2f / %s)", p->second.sr, p->second.re, p->second.ps);
+          md << cell;
+        }
+        if (r) md << " " << (*r)[6] << " ms";
+        md << " |";
+      }
+      md << "\n";
+    }
+    md << "\n";
+  }
+}
+
+}  // namespace
+
+int evalReach(const Args& args, char** argv) {
+  const fs::path out = args.get("out", "docs/results");
+  fs::create_directories(out / "cells");
+  fs::create_directories(out / "models");
+  const auto hands = list(args.get("hands", "robotiq,allegro,shadow,myohand"));
+  const auto settings = list(args.get("settings", "quasi_static,sequential"));
+  for (const auto& h : hands) loadHand(h);  // bad input fails before any work
+  for (const auto& s : settings) parseSetting(s);
+  for (const auto& m : list(args.get("methods", "fm_rs,fm_bgd,fm_cem,modex,sim_cem"))) plan::parseMethod(m);
+  if (args.number("episodes", 100) < 1) throw Error("--episodes must be >= 1");
+
+  if (args.options.count("group")) {  // a child: one group
+    const auto g = list(args.get("group", ""));
+    return runGroup(args, g.at(0), parseSetting(g.at(1)), out);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const int jobs = static_cast<int>(args.number("jobs", 2));
+  std::vector<std::pair<std::string, std::string>> groups;
+  // the slowest groups (sequential, large hands) first, so the two cores finish together
+  for (auto s = settings.rbegin(); s != settings.rend(); ++s) {
+    for (auto h = hands.rbegin(); h != hands.rend(); ++h) groups.emplace_back(*h, *s);
+  }
+  std::vector<pid_t> running;
+  int failures = 0;
+  auto reap = [&] {
+    int status = 0;
+    const pid_t p = wait(&status);
+    if (p > 0 && (!WIFEXITED(status) || WEXITSTATUS(status) != 0)) ++failures;
+    running.erase(std::remove(running.begin(), running.end(), p), running.end());
+  };
+  for (const auto& [h, s] : groups) {
+    while (static_cast<int>(running.size()) >= jobs) reap();
+    const pid_t child = fork();
+    if (child == 0) {
+      std::vector<std::string> argstr;
+      for (int i = 0; argv[i]; ++i) argstr.push_back(argv[i]);
+      argstr.push_back("--group");
+      argstr.push_back(h + "," + s);
+      std::vector<char*> cargv;
+      for (auto& a : argstr) cargv.push_back(a.data());
+      cargv.push_back(nullptr);
+      setenv("OPENBLAS_NUM_THREADS", "1", 1);
+      execv("/proc/self/exe", cargv.data());
+      _exit(127);
+    }
+    running.push_back(child);
+  }
+  while (!running.empty()) reap();
+  writeReport(out);
+  const double minutes = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 60;
+  std::printf("eval reach: %zu groups, %d failed, %.1f minutes with %d jobs; wrote %s and %s\n", groups.size(),
+              failures, minutes, jobs, (out / "reach.csv").c_str(), (out / "reach.md").c_str());
+  return failures ? 1 : 0;
+}
+
+}  // namespace modex::cli
