@@ -2,6 +2,9 @@
 // makes bidirectional planning converge in one iteration, RS and BGD lower
 // the cost, and MPC with a small trained model reaches targets in sim.
 #include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <fstream>
 
 #include "modex/core/error.h"
 #include "modex/core/explore.h"
@@ -207,4 +210,54 @@ TEST(ReachInSim, ModexWithASmallTrainedModelReachesTargets) {
     idle += meanFingertipDistance(env.observe(), targets[i]);
   }
   EXPECT_GT(100 * idle / 10, 2 * s.reach_error_cm);
+}
+
+// `modex eval reach` end to end on a tiny study: the outputs, resuming, bad input.
+namespace {
+std::string run(const std::string& cmd, int* status) {
+  std::string out;
+  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+  char buf[4096];
+  while (fgets(buf, sizeof(buf), p)) out += buf;
+  *status = pclose(p);
+  return out;
+}
+}  // namespace
+
+TEST(EvalReach, ATinyStudyWritesTheTableAndResumesWithoutRedoingCells) {
+  const std::string dir = "/tmp/modex_eval_" + std::to_string(::getpid());
+  const std::string cmd = std::string(MODEX_CLI) + " eval reach --out " + dir +
+                          " --hands robotiq --settings quasi_static --methods fm_cem,modex --episodes 3"
+                          " --transitions-qs 600 --epochs-qs 3 --hidden 32,32";
+  int status = 0;
+  const std::string first = run(cmd, &status);
+  ASSERT_EQ(status, 0) << first;
+  std::ifstream csv(dir + "/reach.csv");
+  std::string header, row1, row2;
+  std::getline(csv, header);
+  std::getline(csv, row1);
+  std::getline(csv, row2);
+  EXPECT_EQ(header.rfind("hand,setting,method,success_rate,reach_error_cm,planning_samples,ms_per_step,train_transitions", 0), 0u);
+  EXPECT_EQ(row1.rfind("robotiq,quasi_static,fm_cem,", 0), 0u) << row1;
+  EXPECT_EQ(row2.rfind("robotiq,quasi_static,modex,", 0), 0u) << row2;
+  EXPECT_NE(row2.find(",2000,"), std::string::npos) << "P.S. = 400 samples x 5 iterations: " << row2;
+  std::ifstream md(dir + "/reach.md");
+  const std::string table((std::istreambuf_iterator<char>(md)), {});
+  EXPECT_NE(table.find("| MoDex |"), std::string::npos);
+  EXPECT_NE(table.find("(91 / 0.72 / 0.8k)"), std::string::npos) << "the paper's figure beside ours";
+  const std::string second = run(cmd, &status);
+  EXPECT_EQ(status, 0);
+  EXPECT_NE(second.find("all cells done"), std::string::npos) << second;
+  EXPECT_EQ(second.find("episode"), std::string::npos) << "a resumed study must not redo finished cells";
+}
+
+TEST(EvalReach, BadInputIsRefusedBeforeAnyWork) {
+  int status = 0;
+  for (const std::string& bad : {std::string(" --hands robotic"), std::string(" --methods fm_cem,teleport"),
+                                 std::string(" --episodes 0"), std::string(" --settings static")}) {
+    const std::string out = run(std::string(MODEX_CLI) + " eval reach --out /tmp/modex_never" + bad, &status);
+    EXPECT_NE(status, 0) << bad;
+    EXPECT_NE(out.find("error"), std::string::npos) << out;
+    EXPECT_EQ(out.find("explor"), std::string::npos) << "no work before the check: " << out;
+  }
 }
