@@ -21,8 +21,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 # --------------------------------------------------------------------------- tree
 class Joint:
-    def __init__(self, name, axis, lo, hi, damping=None):
-        self.name, self.axis, self.range, self.damping = name, axis, (lo, hi), damping
+    def __init__(self, name, axis, lo, hi, damping=None, stiffness=None):
+        self.name, self.axis, self.range, self.damping, self.stiffness = name, axis, (lo, hi), damping, stiffness
 
 
 class Geom:
@@ -138,6 +138,7 @@ class Hand:
         out.append('%s<body name="%s" pos="%s" quat="%s">' % (ind, b.name, fmt(b.pos), fmt(b.quat)))
         for j in b.joints:
             extra = ' damping="%.6g"' % j.damping if j.damping is not None else ""
+            extra += ' stiffness="%.6g"' % j.stiffness if j.stiffness is not None else ""
             out.append('%s  <joint name="%s" axis="%s" range="%s"%s/>' % (ind, j.name, fmt(j.axis), fmt(j.range), extra))
         for i, g in enumerate(b.geoms):
             attrs = 'name="%s_g%d" type="%s" mass="%.6g" %s' % (b.name, i, g.kind, g.mass, self._collision_attrs(finger))
@@ -466,6 +467,9 @@ def myo_muscles():
     return m
 
 
+WRIST_DAMPING, WRIST_STIFFNESS = 0.3, 3.0
+
+
 def myohand():
     """Right hand: fingers along +z, palm normal -y, thumb on +x; flexion about +x."""
     R = MYO_JOINT_RANGES
@@ -493,9 +497,12 @@ def myohand():
                    joints=[Joint("cmc_abduction", (0, -1, 0), *R["cmc_abduction"]),
                            Joint("cmc_flexion", (-1, 0, 0), *R["cmc_flexion"])],
                    geoms=[capsule((0, 0, 0), (0, 0, 0.045), 0.011, 0.02)], children=[th_prox])
-    hand = Body("hand", (0, 0, 0.02), joints=[Joint("deviation", (0, 1, 0), *R["deviation"]), Joint("flexion", (1, 0, 0), *R["flexion"])],
+    # The wrist and forearm carry the hand: passive stiffness and damping of
+    # their own (capsules, ligaments), so they settle within the 0.2 s hold.
+    hand = Body("hand", (0, 0, 0.02), joints=[Joint("deviation", (0, 1, 0), *R["deviation"], damping=WRIST_DAMPING, stiffness=WRIST_STIFFNESS),
+                                              Joint("flexion", (1, 0, 0), *R["flexion"], damping=WRIST_DAMPING, stiffness=WRIST_STIFFNESS)],
                 geoms=[box((-0.004, 0, 0.045), (0.034, 0.011, 0.042), 0.35)], children=[th_meta, f2, f3, f4, f5])
-    radius = Body("radius", (0, 0, 0.2), joints=[Joint("pro_sup", (0, 0, 1), *R["pro_sup"])],
+    radius = Body("radius", (0, 0, 0.2), joints=[Joint("pro_sup", (0, 0, 1), *R["pro_sup"], damping=WRIST_DAMPING, stiffness=WRIST_STIFFNESS)],
                   geoms=[capsule((0, 0, -0.06), (0, 0, 0.0), 0.022, 0.3)], children=[hand])
     forearm = Body("forearm", (0, 0, 0), geoms=[capsule((0, 0, 0.0), (0, 0, 0.13), 0.03, 1.0)], children=[radius])
 
@@ -506,10 +513,10 @@ def myohand():
         # fixed-tendon length is linear in q: its range follows from the joint ranges
         lo = sum(min(c * R[j][0], c * R[j][1]) for j, c in arms.items())
         hi = sum(max(c * R[j][0], c * R[j][1]) for j, c in arms.items())
-        acts.append('<muscle name="%s" tendon="%s_tendon" force="%g" lengthrange="%.6g %.6g" range="0.7 1.1"/>'
+        acts.append('<muscle name="%s" tendon="%s_tendon" force="%g" lengthrange="%.6g %.6g" range="0.6 1.0" vmax="10"/>'
                     % (name, name, force, lo, hi))
     return Hand("myohand", forearm, "hand", acts,
-                'damping="0.05" armature="0.0005" stiffness="0.05" limited="true"',
+                'damping="0.05" armature="0.0005" stiffness="0.3" limited="true"',
                 tendons="\n".join(tendons) + "\n")
 
 

@@ -5,7 +5,7 @@
   <size nconmax="400" njmax="1600" nstack="1000000"/>
   <visual><global offwidth="800" offheight="800"/></visual>
   <default>
-    <joint solreflimit="0.004 1" damping="0.05" armature="0.0005" stiffness="0.05" limited="true"/>
+    <joint solreflimit="0.004 1" damping="0.05" armature="0.0005" stiffness="0.3" limited="true"/>
     <geom condim="3" friction="1 0.005 0.0001" solref="0.01 1" rgba="0.75 0.75 0.78 1"/>
     <site size="0.004" rgba="1 0.2 0.2 1"/>
   </default>
@@ -20,11 +20,11 @@
     <body name="forearm" pos="0 0 0" quat="1 0 0 0">
       <geom name="forearm_g0" type="capsule" mass="1" contype="1024" conaffinity="0" fromto="0 0 0 0 0 0.13" size="0.03"/>
       <body name="radius" pos="0 0 0.2" quat="1 0 0 0">
-        <joint name="pro_sup" axis="0 0 1" range="-1.5708 1.5708"/>
+        <joint name="pro_sup" axis="0 0 1" range="-1.5708 1.5708" damping="0.3" stiffness="3"/>
         <geom name="radius_g0" type="capsule" mass="0.3" contype="1024" conaffinity="0" fromto="0 0 -0.06 0 0 0" size="0.022"/>
         <body name="hand" pos="0 0 0.02" quat="1 0 0 0">
-          <joint name="deviation" axis="0 1 0" range="-0.1745 0.4363"/>
-          <joint name="flexion" axis="1 0 0" range="-0.7854 0.7854"/>
+          <joint name="deviation" axis="0 1 0" range="-0.1745 0.4363" damping="0.3" stiffness="3"/>
+          <joint name="flexion" axis="1 0 0" range="-0.7854 0.7854" damping="0.3" stiffness="3"/>
           <geom name="hand_g0" type="box" mass="0.35" contype="1024" conaffinity="0" pos="-0.004 0 0.045" size="0.034 0.011 0.042"/>
           <body name="firstmc" pos="0.022 -0.012 0.012" quat="0.939373 -0 -0.342898 -0">
             <joint name="cmc_abduction" axis="0 -1 0" range="-0.5 0.78"/>
@@ -142,44 +142,44 @@
     <fixed name="UI_UB5_tendon"><joint joint="mcp5_abduction" coef="-0.008"/><joint joint="mcp5_flexion" coef="-0.004"/><joint joint="pm5_flexion" coef="0.002"/><joint joint="md5_flexion" coef="0.001"/></fixed>
   </tendon>
   <actuator>
-    <muscle name="ECRL" tendon="ECRL_tendon" force="304" lengthrange="-0.0137878 0.0111698" range="0.7 1.1"/>
-    <muscle name="ECRB" tendon="ECRB_tendon" force="100" lengthrange="-0.0131771 0.0118681" range="0.7 1.1"/>
-    <muscle name="ECU" tendon="ECU_tendon" force="93" lengthrange="-0.0080282 0.0106462" range="0.7 1.1"/>
-    <muscle name="FCR" tendon="FCR_tendon" force="74" lengthrange="-0.0136134 0.0120426" range="0.7 1.1"/>
-    <muscle name="FCU" tendon="FCU_tendon" force="129" lengthrange="-0.0130896 0.0162312" range="0.7 1.1"/>
-    <muscle name="PL" tendon="PL_tendon" force="26" lengthrange="-0.0125664 0.0125664" range="0.7 1.1"/>
-    <muscle name="PT" tendon="PT_tendon" force="557" lengthrange="-0.015708 0.015708" range="0.7 1.1"/>
-    <muscle name="PQ" tendon="PQ_tendon" force="284" lengthrange="-0.0125664 0.0125664" range="0.7 1.1"/>
-    <muscle name="FDS2" tendon="FDS2_tendon" force="62" lengthrange="-0.031416 0.0047124" range="0.7 1.1"/>
-    <muscle name="FDS3" tendon="FDS3_tendon" force="150" lengthrange="-0.031416 0.0047124" range="0.7 1.1"/>
-    <muscle name="FDS4" tendon="FDS4_tendon" force="124" lengthrange="-0.031416 0.0047124" range="0.7 1.1"/>
-    <muscle name="FDS5" tendon="FDS5_tendon" force="75" lengthrange="-0.031416 0.0047124" range="0.7 1.1"/>
-    <muscle name="FDP2" tendon="FDP2_tendon" force="96" lengthrange="-0.035343 0.003927" range="0.7 1.1"/>
-    <muscle name="FDP3" tendon="FDP3_tendon" force="147" lengthrange="-0.035343 0.003927" range="0.7 1.1"/>
-    <muscle name="FDP4" tendon="FDP4_tendon" force="118" lengthrange="-0.035343 0.003927" range="0.7 1.1"/>
-    <muscle name="FDP5" tendon="FDP5_tendon" force="109" lengthrange="-0.035343 0.003927" range="0.7 1.1"/>
-    <muscle name="EDC2" tendon="EDC2_tendon" force="39" lengthrange="-0.0047124 0.0329868" range="0.7 1.1"/>
-    <muscle name="EDC3" tendon="EDC3_tendon" force="109" lengthrange="-0.0047124 0.0329868" range="0.7 1.1"/>
-    <muscle name="EDC4" tendon="EDC4_tendon" force="89" lengthrange="-0.0047124 0.0329868" range="0.7 1.1"/>
-    <muscle name="EDC5" tendon="EDC5_tendon" force="48" lengthrange="-0.0047124 0.0329868" range="0.7 1.1"/>
-    <muscle name="EDM" tendon="EDM_tendon" force="46" lengthrange="0 0.0282744" range="0.7 1.1"/>
-    <muscle name="EIP" tendon="EIP_tendon" force="47" lengthrange="0 0.0282744" range="0.7 1.1"/>
-    <muscle name="EPL" tendon="EPL_tendon" force="88" lengthrange="-0.0219588 0.0155442" range="0.7 1.1"/>
-    <muscle name="EPB" tendon="EPB_tendon" force="46" lengthrange="-0.0156432 0.0131848" range="0.7 1.1"/>
-    <muscle name="FPL" tendon="FPL_tendon" force="201" lengthrange="-0.0117026 0.0180372" range="0.7 1.1"/>
-    <muscle name="APL" tendon="APL_tendon" force="116" lengthrange="-0.0154032 0.0184432" range="0.7 1.1"/>
-    <muscle name="OP" tendon="OP_tendon" force="61" lengthrange="-0.0114 0.01404" range="0.7 1.1"/>
-    <muscle name="RI2" tendon="RI2_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.7 1.1"/>
-    <muscle name="LU_RB2" tendon="LU_RB2_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.7 1.1"/>
-    <muscle name="UI_UB2" tendon="UI_UB2_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.7 1.1"/>
-    <muscle name="RI3" tendon="RI3_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.7 1.1"/>
-    <muscle name="LU_RB3" tendon="LU_RB3_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.7 1.1"/>
-    <muscle name="UI_UB3" tendon="UI_UB3_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.7 1.1"/>
-    <muscle name="RI4" tendon="RI4_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.7 1.1"/>
-    <muscle name="LU_RB4" tendon="LU_RB4_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.7 1.1"/>
-    <muscle name="UI_UB4" tendon="UI_UB4_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.7 1.1"/>
-    <muscle name="RI5" tendon="RI5_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.7 1.1"/>
-    <muscle name="LU_RB5" tendon="LU_RB5_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.7 1.1"/>
-    <muscle name="UI_UB5" tendon="UI_UB5_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.7 1.1"/>
+    <muscle name="ECRL" tendon="ECRL_tendon" force="304" lengthrange="-0.0137878 0.0111698" range="0.6 1.0" vmax="10"/>
+    <muscle name="ECRB" tendon="ECRB_tendon" force="100" lengthrange="-0.0131771 0.0118681" range="0.6 1.0" vmax="10"/>
+    <muscle name="ECU" tendon="ECU_tendon" force="93" lengthrange="-0.0080282 0.0106462" range="0.6 1.0" vmax="10"/>
+    <muscle name="FCR" tendon="FCR_tendon" force="74" lengthrange="-0.0136134 0.0120426" range="0.6 1.0" vmax="10"/>
+    <muscle name="FCU" tendon="FCU_tendon" force="129" lengthrange="-0.0130896 0.0162312" range="0.6 1.0" vmax="10"/>
+    <muscle name="PL" tendon="PL_tendon" force="26" lengthrange="-0.0125664 0.0125664" range="0.6 1.0" vmax="10"/>
+    <muscle name="PT" tendon="PT_tendon" force="557" lengthrange="-0.015708 0.015708" range="0.6 1.0" vmax="10"/>
+    <muscle name="PQ" tendon="PQ_tendon" force="284" lengthrange="-0.0125664 0.0125664" range="0.6 1.0" vmax="10"/>
+    <muscle name="FDS2" tendon="FDS2_tendon" force="62" lengthrange="-0.031416 0.0047124" range="0.6 1.0" vmax="10"/>
+    <muscle name="FDS3" tendon="FDS3_tendon" force="150" lengthrange="-0.031416 0.0047124" range="0.6 1.0" vmax="10"/>
+    <muscle name="FDS4" tendon="FDS4_tendon" force="124" lengthrange="-0.031416 0.0047124" range="0.6 1.0" vmax="10"/>
+    <muscle name="FDS5" tendon="FDS5_tendon" force="75" lengthrange="-0.031416 0.0047124" range="0.6 1.0" vmax="10"/>
+    <muscle name="FDP2" tendon="FDP2_tendon" force="96" lengthrange="-0.035343 0.003927" range="0.6 1.0" vmax="10"/>
+    <muscle name="FDP3" tendon="FDP3_tendon" force="147" lengthrange="-0.035343 0.003927" range="0.6 1.0" vmax="10"/>
+    <muscle name="FDP4" tendon="FDP4_tendon" force="118" lengthrange="-0.035343 0.003927" range="0.6 1.0" vmax="10"/>
+    <muscle name="FDP5" tendon="FDP5_tendon" force="109" lengthrange="-0.035343 0.003927" range="0.6 1.0" vmax="10"/>
+    <muscle name="EDC2" tendon="EDC2_tendon" force="39" lengthrange="-0.0047124 0.0329868" range="0.6 1.0" vmax="10"/>
+    <muscle name="EDC3" tendon="EDC3_tendon" force="109" lengthrange="-0.0047124 0.0329868" range="0.6 1.0" vmax="10"/>
+    <muscle name="EDC4" tendon="EDC4_tendon" force="89" lengthrange="-0.0047124 0.0329868" range="0.6 1.0" vmax="10"/>
+    <muscle name="EDC5" tendon="EDC5_tendon" force="48" lengthrange="-0.0047124 0.0329868" range="0.6 1.0" vmax="10"/>
+    <muscle name="EDM" tendon="EDM_tendon" force="46" lengthrange="0 0.0282744" range="0.6 1.0" vmax="10"/>
+    <muscle name="EIP" tendon="EIP_tendon" force="47" lengthrange="0 0.0282744" range="0.6 1.0" vmax="10"/>
+    <muscle name="EPL" tendon="EPL_tendon" force="88" lengthrange="-0.0219588 0.0155442" range="0.6 1.0" vmax="10"/>
+    <muscle name="EPB" tendon="EPB_tendon" force="46" lengthrange="-0.0156432 0.0131848" range="0.6 1.0" vmax="10"/>
+    <muscle name="FPL" tendon="FPL_tendon" force="201" lengthrange="-0.0117026 0.0180372" range="0.6 1.0" vmax="10"/>
+    <muscle name="APL" tendon="APL_tendon" force="116" lengthrange="-0.0154032 0.0184432" range="0.6 1.0" vmax="10"/>
+    <muscle name="OP" tendon="OP_tendon" force="61" lengthrange="-0.0114 0.01404" range="0.6 1.0" vmax="10"/>
+    <muscle name="RI2" tendon="RI2_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
+    <muscle name="LU_RB2" tendon="LU_RB2_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.6 1.0" vmax="10"/>
+    <muscle name="UI_UB2" tendon="UI_UB2_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
+    <muscle name="RI3" tendon="RI3_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
+    <muscle name="LU_RB3" tendon="LU_RB3_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.6 1.0" vmax="10"/>
+    <muscle name="UI_UB3" tendon="UI_UB3_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
+    <muscle name="RI4" tendon="RI4_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
+    <muscle name="LU_RB4" tendon="LU_RB4_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.6 1.0" vmax="10"/>
+    <muscle name="UI_UB4" tendon="UI_UB4_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
+    <muscle name="RI5" tendon="RI5_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
+    <muscle name="LU_RB5" tendon="LU_RB5_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.6 1.0" vmax="10"/>
+    <muscle name="UI_UB5" tendon="UI_UB5_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
   </actuator>
 </mujoco>
