@@ -248,6 +248,64 @@ void writeReport(const fs::path& out) {
 
 }  // namespace
 
+// The paper's Fig. 4(b) and appendix: reach error against the planning budget
+// (samples per iteration, CEM iterations) for modex, fm_cem and sim_cem, with
+// the models `eval reach` trained (in <out>/models).
+int evalAblation(const Args& args) {
+  const fs::path out = args.get("out", "docs/results");
+  const std::string hand_name = args.get("hand", "myohand");
+  const Setting setting = parseSetting(args.get("setting", "quasi_static"));
+  const auto methods = list(args.get("methods", "modex,fm_cem,sim_cem"));
+  for (const auto& m : methods) plan::parseMethod(m);
+  const HandDescription hand = loadHand(hand_name);
+  const std::string tag = hand_name + "_" + settingName(setting);
+  plan::ModelSet models;
+  models.simulator = SimModel::load(hand);
+  for (auto kind : {learn::ModelKind::kForward, learn::ModelKind::kInverse}) {
+    const fs::path path = out / "models" / (tag + "_" + learn::modelKindName(kind) + ".modex");
+    if (!fs::exists(path)) throw Error("no model " + path.string() + ": run `modex eval reach` for this hand first");
+    (kind == learn::ModelKind::kForward ? models.forward : models.inverse) =
+        std::make_shared<learn::InternalModel>(learn::loadModel(path.string()));
+  }
+  const bool qs = setting == Setting::kQuasiStatic;
+  ExploreConfig e;
+  e.setting = setting;
+  e.seed = 2;
+  e.transitions = 1000;
+  const auto targets = plan::drawTargets(explore(models.simulator, e), 100, 3);
+  const int episodes = static_cast<int>(args.number("episodes", 30));
+  const fs::path csv_path = out / ("ablation_budget_" + tag + ".csv");
+  std::ofstream csv(csv_path);
+  csv << "hand,setting,method,samples,iterations,planning_samples,success_rate,reach_error_cm,episodes\n";
+  auto run = [&](const std::string& m, int samples, int iterations) {
+    plan::PlannerConfig cfg = plan::PlannerConfig::defaults(setting, hand_name);
+    cfg.samples = samples;
+    cfg.iterations = iterations;
+    cfg.elites = std::min(cfg.elites, samples);
+    cfg.epsilon = 0;
+    plan::ReachEvalConfig eval;
+    eval.episodes = m == "sim_cem" ? std::min(episodes, 10) : episodes;
+    eval.max_steps = qs ? 1 : static_cast<int>(args.number("max-steps-seq", 30));
+    const auto s = plan::evaluateReach(hand, setting, plan::parseMethod(m), cfg, models, targets, eval);
+    csv << hand_name << "," << settingName(setting) << "," << m << "," << samples << "," << iterations << ","
+        << s.planning_samples << "," << s.success_rate << "," << s.reach_error_cm << "," << s.episodes << "\n";
+    csv.flush();
+    std::printf("ablation %s %s samples=%d iterations=%d success_rate=%.0f%% reach_error_cm=%.2f\n", tag.c_str(),
+                m.c_str(), samples, iterations, s.success_rate, s.reach_error_cm);
+    std::fflush(stdout);
+  };
+  const int base_iterations = plan::PlannerConfig::defaults(setting).iterations;
+  const int base_samples = plan::PlannerConfig::defaults(setting).samples;
+  for (const auto& m : methods) {
+    for (int n : {50, 100, 200, 400, 800}) run(m, n, base_iterations);
+    for (int it : {1, 2, 3, 5, 8}) {
+      if (it != base_iterations) run(m, base_samples, it);
+    }
+  }
+  std::printf("wrote %s\n", csv_path.c_str());
+  return 0;
+}
+
 int evalReach(const Args& args, char** argv) {
   const fs::path out = args.get("out", "docs/results");
   fs::create_directories(out / "cells");

@@ -20,6 +20,7 @@ int ablationData(const Args& args);
 int benchPlan(const Args& args);
 int reach(const Args& args);
 int evalReach(const Args& args, char** argv);
+int evalAblation(const Args& args);
 
 namespace {
 
@@ -49,7 +50,9 @@ const char* kUsage =
     "                                explore -> train -> reach targets; prints success rate and reach error\n"
     "  eval reach [--out docs/results] [--hands a,b] [--settings S,T] [--methods m,n] [--episodes 100]\n"
     "        [--jobs 2] [--transitions-qs N] [--transitions-seq N] [--epochs-qs E] [--epochs-seq E]\n"
-    "                                the paper's Table 1 study, resumable; reach.csv and reach.md\n";
+    "                                the paper's Table 1 study, resumable; reach.csv and reach.md\n"
+    "  eval ablation [--hand myohand] [--setting S] [--methods modex,fm_cem,sim_cem] [--episodes 30]\n"
+    "                                reach error against planning samples and CEM iterations\n";
 
 int hands() {
   for (const auto& name : knownHands()) {
@@ -114,6 +117,7 @@ int main(int argc, char** argv) {
     }
     if (cmd == "reach") return reach(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "reach") return evalReach(args, argv);
+    if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "ablation") return evalAblation(args);
     std::fprintf(stderr, "modex: unknown subcommand '%s'\n%s", cmd.c_str(), kUsage);
     return 2;
   } catch (const std::exception& e) {

@@ -1,0 +1,92 @@
+#!/usr/bin/env python3
+"""Draws the docs' plots from the CSVs the modex tool writes (Debian's matplotlib):
+    python3 scripts/plot_results.py docs/results
+  data_volume.csv            -> data_volume.png   (the paper's Fig. 4(a))
+  ablation_budget_*.csv      -> ablation_budget_*.png (Fig. 4(b) and the appendix)
+  reach.csv                  -> data_consumption.png (training transitions per method and success)
+"""
+import csv
+import glob
+import os
+import sys
+
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def data_volume(out):
+    path = os.path.join(out, "data_volume.csv")
+    if not os.path.exists(path):
+        return
+    r = rows(path)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for hand in sorted({x["hand"] for x in r}):
+        pts = [(int(x["train_transitions"]), float(x["eval_mse_m2"]) * 1e4) for x in r if x["hand"] == hand]
+        dim = [x["action_dim"] for x in r if x["hand"] == hand][0]
+        ax.plot(*zip(*sorted(pts)), marker="o", label="%s (%s actions)" % (hand, dim))
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("training transitions")
+    ax.set_ylabel("held-out one-step MSE (cm$^2$)")
+    ax.set_title("Forward-model error against data volume (%s)" % r[0]["setting"])
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "data_volume.png"), dpi=120)
+
+
+def budget(out):
+    for path in glob.glob(os.path.join(out, "ablation_budget_*.csv")):
+        r = rows(path)
+        fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+        for method in sorted({x["method"] for x in r}):
+            m = [x for x in r if x["method"] == method]
+            base_it = max(set(x["iterations"] for x in m), key=[x["iterations"] for x in m].count)
+            s = sorted((int(x["samples"]), float(x["reach_error_cm"])) for x in m if x["iterations"] == base_it)
+            axes[0].plot(*zip(*s), marker="o", label=method)
+            base_n = max(set(x["samples"] for x in m), key=[x["samples"] for x in m].count)
+            it = sorted((int(x["iterations"]), float(x["reach_error_cm"])) for x in m if x["samples"] == base_n)
+            axes[1].plot(*zip(*it), marker="o", label=method)
+        axes[0].set_xscale("log")
+        axes[0].set_xlabel("samples per CEM iteration")
+        axes[1].set_xlabel("CEM iterations")
+        for ax in axes:
+            ax.set_ylabel("reach error (cm)")
+            ax.grid(True, alpha=0.3)
+            ax.legend()
+        fig.suptitle("Reach error against planning budget: %s %s" % (r[0]["hand"], r[0]["setting"]))
+        fig.tight_layout()
+        fig.savefig(path[:-4] + ".png", dpi=120)
+
+
+def consumption(out):
+    path = os.path.join(out, "reach.csv")
+    if not os.path.exists(path):
+        return
+    r = [x for x in rows(path) if x["method"] in ("modex", "fm_cem", "fm_bgd", "fm_rs")]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for method, marker in (("modex", "o"), ("fm_cem", "s"), ("fm_bgd", "^"), ("fm_rs", "v")):
+        pts = [(int(x["train_transitions"]), float(x["success_rate"])) for x in r if x["method"] == method]
+        if pts:
+            ax.scatter(*zip(*pts), marker=marker, label=method)
+    ax.set_xscale("log")
+    ax.set_xlabel("training transitions (exploration data the model saw)")
+    ax.set_ylabel("success rate (%)")
+    ax.set_title("Data consumption of the model-based methods (all hands, both settings)")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "data_consumption.png"), dpi=120)
+
+
+if __name__ == "__main__":
+    out = sys.argv[1] if len(sys.argv) > 1 else "docs/results"
+    data_volume(out)
+    budget(out)
+    consumption(out)
