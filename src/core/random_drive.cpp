@@ -48,4 +48,29 @@ RandomDriveReport driveRandomly(SimHand& hand, Setting setting, double sim_secon
   return r;
 }
 
+SettlingReport measureSettling(const std::shared_ptr<const SimModel>& model, int samples) {
+  SimHand a(model), b(model);
+  a.reset(1);
+  b.reset(2);
+  const int frames = model->description().skip_frames_quasi_static, fingers = model->description().state_dim / 3;
+  auto tipDistance = [&](const Eigen::VectorXd& p, const Eigen::VectorXd& q) {
+    return (p - q).reshaped(3, fingers).colwise().norm().mean();
+  };
+  SettlingReport r;
+  for (int i = 0; i < samples; ++i) {
+    const Eigen::VectorXd action = a.randomAction();
+    b.setAction(b.randomAction());  // b starts somewhere else
+    b.stepFrames(frames);
+    a.setAction(action);
+    b.setAction(action);
+    a.stepFrames(frames);
+    b.stepFrames(frames);
+    const Eigen::VectorXd settled = a.fingertips();
+    r.start_dependence += tipDistance(settled, b.fingertips()) / samples;
+    a.stepFrames(4 * frames);
+    r.drift += tipDistance(a.fingertips(), settled) / samples;
+  }
+  return r;
+}
+
 }  // namespace modex

@@ -83,6 +83,9 @@ int check(const Args& args) {
                 hand.description().fingertips[k].c_str(), ext[k], r.fingertip_min(k, 0), r.fingertip_max(k, 0),
                 r.fingertip_min(k, 1), r.fingertip_max(k, 1), r.fingertip_min(k, 2), r.fingertip_max(k, 2));
   }
+  const SettlingReport settle = measureSettling(hand.model().shared_from_this());
+  std::printf("  quasi-static hold (%d frames): tips drift %.1f mm after it, start dependence %.1f mm\n",
+              hand.description().skip_frames_quasi_static, 1000 * settle.drift, 1000 * settle.start_dependence);
   return r.all_finite && r.instabilities == 0 ? 0 : 1;
 }
 

@@ -22,4 +22,14 @@ struct RandomDriveReport {
 // Holds each random action for the setting's skip frames until sim_seconds pass.
 RandomDriveReport driveRandomly(SimHand& hand, Setting setting, double sim_seconds);
 
+// Is the quasi-static setting quasi-static for this hand? Holds random actions
+// for the quasi-static skip frames and reports (mean over fingertips, metres):
+// drift - how far the tips still move in four more holds of the same action;
+// start_dependence - how far apart two hands that started elsewhere end up under the same action.
+struct SettlingReport {
+  double drift = 0;
+  double start_dependence = 0;
+};
+SettlingReport measureSettling(const std::shared_ptr<const SimModel>& model, int samples = 40);
+
 }  // namespace modex
