@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Draws the docs' plots from the CSVs the modex tool writes (Debian's matplotlib):
-    python3 scripts/plot_results.py docs/results
+    /usr/bin/python3 scripts/plot_results.py docs/results
   data_volume.csv            -> data_volume.png   (the paper's Fig. 4(a))
   ablation_budget_*.csv      -> ablation_budget_*.png (Fig. 4(b) and the appendix)
   reach.csv                  -> data_consumption.png (training transitions per method and success)
