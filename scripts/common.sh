@@ -5,7 +5,9 @@ if [ -n "${MODEX_WS:-}" ]; then
 elif [ "$(basename "$(dirname "$MODEX_SRC")")" = "src" ]; then
   MODEX_WS="$(cd "$MODEX_SRC/../.." && pwd)"          # cloned into <ws>/src
 else
-  MODEX_WS="$MODEX_SRC/.ws"                           # no workspace: make one beside the code
+  # no workspace: make one beside the clone, named after it (inside the package,
+  # rosrun's search would loop through the src/modex link back into it)
+  MODEX_WS="$MODEX_SRC.ws"
 fi
 export MODEX_SRC MODEX_WS
 # Tests and demos stay on loopback.

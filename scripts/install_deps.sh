@@ -9,7 +9,7 @@ PACKAGES=(
   libroscpp-dev librosbag-dev libtf2-ros-dev libtf2-eigen-dev liburdf-dev librostest-dev
   python3-rostest python3-rosbag python3-rosservice python3-roslaunch python3-rosmaster
   python3-rostopic python3-catkin-pkg
-  ros-robot-state-publisher rviz
+  ros-robot-state-publisher rviz rosbash
   libsensor-msgs-dev libgeometry-msgs-dev libvisualization-msgs-dev libstd-srvs-dev
   libdiagnostic-msgs-dev libros-rosgraph-msgs-dev libstd-msgs-dev
   # simulation: MuJoCo 2.2.2 and what its CMake config needs but does not pull in
