@@ -1,12 +1,23 @@
 // Tiny argument reader for the modex tool: positional words and --key value pairs.
 #pragma once
 #include <map>
+#include <sstream>
 #include <string>
 #include <vector>
 
 #include "modex/core/error.h"
 
 namespace modex::cli {
+
+// "a,b,,c" -> {"a", "b", "c"}
+inline std::vector<std::string> splitList(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  for (std::string item; std::getline(in, item, ',');) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
 
 struct Args {
   std::vector<std::string> words;

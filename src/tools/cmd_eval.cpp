@@ -29,15 +29,6 @@ learn::TrainConfig trainConfigFrom(const Args& args, Setting setting);
 
 namespace {
 
-std::vector<std::string> list(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream in(s);
-  for (std::string item; std::getline(in, item, ',');) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
-
 const char* kCsvHeader = "hand,setting,method,success_rate,reach_error_cm,planning_samples,ms_per_step,train_transitions,"
                          "episodes,authors_error_cm";
 
@@ -74,7 +65,7 @@ std::set<std::string> doneMethods(const std::string& csv) {
   std::string line;
   std::getline(in, line);
   while (std::getline(in, line)) {
-    const auto f = list(line);
+    const auto f = splitList(line);
     if (f.size() >= 3) done.insert(f[2]);
   }
   return done;
@@ -86,7 +77,7 @@ int runGroup(const Args& args, const std::string& hand_name, Setting setting, co
   const auto sim = SimModel::load(hand);
   const std::string tag = hand_name + "_" + settingName(setting);
   const fs::path cells = out / "cells" / (tag + ".csv");
-  const auto methods = list(args.get("methods", "fm_rs,fm_bgd,fm_cem,modex,sim_cem"));
+  const auto methods = splitList(args.get("methods", "fm_rs,fm_bgd,fm_cem,modex,sim_cem"));
   const auto done = doneMethods(cells.string());
   std::vector<std::string> todo;
   for (const auto& m : methods) {
@@ -185,7 +176,7 @@ void writeReport(const fs::path& out) {
     std::ifstream in(f.path());
     std::string line;
     std::getline(in, line);
-    while (std::getline(in, line)) rows.push_back(list(line));
+    while (std::getline(in, line)) rows.push_back(splitList(line));
   }
   const std::vector<std::string> hands = {"robotiq", "allegro", "shadow", "myohand"},
                                  methods = {"fm_rs", "fm_bgd", "fm_cem", "modex", "sim_cem"};
@@ -255,7 +246,7 @@ int evalAblation(const Args& args) {
   const fs::path out = args.get("out", "docs/results");
   const std::string hand_name = args.get("hand", "myohand");
   const Setting setting = parseSetting(args.get("setting", "quasi_static"));
-  const auto methods = list(args.get("methods", "modex,fm_cem,sim_cem"));
+  const auto methods = splitList(args.get("methods", "modex,fm_cem,sim_cem"));
   for (const auto& m : methods) plan::parseMethod(m);
   const HandDescription hand = loadHand(hand_name);
   const std::string tag = hand_name + "_" + settingName(setting);
@@ -310,15 +301,15 @@ int evalReach(const Args& args, char** argv) {
   const fs::path out = args.get("out", "docs/results");
   fs::create_directories(out / "cells");
   fs::create_directories(out / "models");
-  const auto hands = list(args.get("hands", "robotiq,allegro,shadow,myohand"));
-  const auto settings = list(args.get("settings", "quasi_static,sequential"));
+  const auto hands = splitList(args.get("hands", "robotiq,allegro,shadow,myohand"));
+  const auto settings = splitList(args.get("settings", "quasi_static,sequential"));
   for (const auto& h : hands) loadHand(h);  // bad input fails before any work
   for (const auto& s : settings) parseSetting(s);
-  for (const auto& m : list(args.get("methods", "fm_rs,fm_bgd,fm_cem,modex,sim_cem"))) plan::parseMethod(m);
+  for (const auto& m : splitList(args.get("methods", "fm_rs,fm_bgd,fm_cem,modex,sim_cem"))) plan::parseMethod(m);
   if (args.number("episodes", 100) < 1) throw Error("--episodes must be >= 1");
 
   if (args.options.count("group")) {  // a child: one group
-    const auto g = list(args.get("group", ""));
+    const auto g = splitList(args.get("group", ""));
     return runGroup(args, g.at(0), parseSetting(g.at(1)), out);
   }
   const auto t0 = std::chrono::steady_clock::now();

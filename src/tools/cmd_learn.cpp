@@ -14,15 +14,6 @@ namespace modex::cli {
 
 namespace {
 
-std::vector<std::string> splitList(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream in(s);
-  for (std::string item; std::getline(in, item, ',');) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
-
 std::vector<int> intList(const std::string& s, const std::string& option) {
   std::vector<int> out;
   for (const auto& item : splitList(s)) {

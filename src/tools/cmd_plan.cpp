@@ -16,15 +16,6 @@ learn::TrainConfig trainConfigFrom(const Args& args, Setting setting);
 
 namespace {
 
-std::vector<std::string> words(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream in(s);
-  for (std::string item; std::getline(in, item, ',');) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
-
 double medianOf(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v.empty() ? 0 : v[v.size() / 2];
@@ -86,11 +77,11 @@ double sgemmGflops() {
 
 int benchPlan(const Args& args) {
   torch::set_num_threads(1);
-  std::vector<std::string> hands = words(args.get("hand", "myohand"));
+  std::vector<std::string> hands = splitList(args.get("hand", "myohand"));
   if (hands.size() == 1 && hands[0] == "all") hands = {"robotiq", "allegro", "shadow", "myohand", "xhand"};
-  std::vector<std::string> settings = words(args.get("setting", "sequential"));
+  std::vector<std::string> settings = splitList(args.get("setting", "sequential"));
   if (settings.size() == 1 && settings[0] == "all") settings = {"quasi_static", "sequential"};
-  std::vector<std::string> methods = words(args.get("method", "modex"));
+  std::vector<std::string> methods = splitList(args.get("method", "modex"));
   if (methods.size() == 1 && methods[0] == "all") methods = plan::methodNames();
   const int repeats = static_cast<int>(args.number("repeats", 15));
   const bool naive = args.get("naive", "true") != "false";
@@ -152,7 +143,7 @@ int benchPlan(const Args& args) {
 int reach(const Args& args) {
   const HandDescription hand = loadHand(args.get("hand", "allegro"));
   const Setting setting = parseSetting(args.get("setting", "quasi_static"));
-  const std::vector<std::string> methods = words(args.get("method", "modex,fm_cem"));
+  const std::vector<std::string> methods = splitList(args.get("method", "modex,fm_cem"));
   const int transitions = static_cast<int>(args.number("transitions", 5000));
   plan::ReachEvalConfig eval;
   eval.episodes = static_cast<int>(args.number("episodes", 20));
