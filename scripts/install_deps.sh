@@ -9,6 +9,9 @@ PACKAGES=(
   libroscpp-dev librosbag-dev libtf2-ros-dev libtf2-eigen-dev liburdf-dev librostest-dev
   python3-rostest python3-rosbag python3-rosservice python3-roslaunch python3-rosmaster
   python3-rostopic python3-catkin-pkg
+  # the Python message modules rosservice, rostopic and rosbag need to read this package's types
+  python3-std-msgs python3-std-srvs python3-geometry-msgs python3-sensor-msgs python3-visualization-msgs
+  python3-rosgraph-msgs python3-diagnostic-msgs
   ros-robot-state-publisher rviz rosbash
   libsensor-msgs-dev libgeometry-msgs-dev libvisualization-msgs-dev libstd-srvs-dev
   libdiagnostic-msgs-dev libros-rosgraph-msgs-dev libstd-msgs-dev
