@@ -71,7 +71,7 @@ add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp src/too
 set_target_properties(modex_cli PROPERTIES OUTPUT_NAME modex)
 target_link_libraries(modex_cli modex_ros modex_plan)
 
-foreach(node sim_hand_node random_driver_node explorer_node)
+foreach(node sim_hand_node random_driver_node explorer_node transition_markers_node)
   add_executable(${node} src/nodes/${node}.cpp)
   target_link_libraries(${node} modex_ros)
 endforeach()

@@ -7,10 +7,11 @@
   <arg name="transitions" default="5000"/>
   <arg name="seed" default="0"/>
   <arg name="bag" default="$(env HOME)/modex_$(arg hand)_$(arg setting).bag"/>
+  <arg name="rviz" default="false"/>
   <include file="$(find modex)/launch/sim.launch">
     <arg name="hand" value="$(arg hand)"/>
     <arg name="mode" value="lockstep"/>
-    <arg name="rviz" value="false"/>
+    <arg name="rviz" value="$(arg rviz)"/>
   </include>
   <group ns="hand">
     <node name="explorer" pkg="modex" type="explorer_node" output="screen" required="true">
@@ -19,6 +20,7 @@
       <param name="seed" value="$(arg seed)"/>
       <param name="wait_for_subscribers" value="1"/>
     </node>
+    <node name="transition_markers" pkg="modex" type="transition_markers_node"/>
   </group>
   <node name="record" pkg="rosbag" type="record" args="-O $(arg bag) /hand/transitions"/>
 </launch>
