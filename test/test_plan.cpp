@@ -10,6 +10,7 @@
 #include "modex/core/explore.h"
 #include "modex/learn/trainer.h"
 #include "modex/plan/reach_eval.h"
+#include "small_models.h"
 
 using namespace modex;
 using namespace modex::plan;
@@ -172,28 +173,11 @@ TEST(Metrics, ReachErrorsOnHandMadeCases) {
 
 // End to end on a real hand model: small data, small networks, MPC in sim.
 TEST(ReachInSim, ModexWithASmallTrainedModelReachesTargets) {
-  const HandDescription hand = loadHand("allegro");
-  const auto sim = SimModel::load(hand);
-  ExploreConfig e;
-  e.setting = Setting::kQuasiStatic;
-  e.transitions = 3000;
-  e.seed = 1;
-  const TransitionSet data = explore(sim, e);
-  e.seed = 2;
-  e.transitions = 300;
-  const TransitionSet held = explore(sim, e);
-  ModelSet models;
-  models.simulator = sim;
-  for (auto kind : {learn::ModelKind::kForward, learn::ModelKind::kInverse}) {
-    learn::TrainConfig cfg = learn::defaultTrainConfig(kind, Setting::kQuasiStatic);
-    cfg.hidden = {128, 128};
-    cfg.epochs = 60;
-    cfg.learning_rate = 1e-3;
-    const learn::TrainResult r = learn::train(data, cfg);
-    (kind == learn::ModelKind::kForward ? models.forward : models.inverse) =
-        std::make_shared<learn::InternalModel>(r.info, r.net);
-  }
-  const auto targets = drawTargets(held, 10, 3);
+  const auto small = modex::testing::trainSmallAllegroModels();
+  const HandDescription& hand = small.hand;
+  const ModelSet& models = small.models;
+  const auto& targets = small.targets;
+  const auto sim = models.simulator;
   ReachEvalConfig eval;
   eval.episodes = 10;
   const PlannerConfig cfg = PlannerConfig::defaults(Setting::kQuasiStatic, "allegro");

@@ -13,6 +13,7 @@
 #include "modex/core/explore.h"
 #include "modex/learn/trainer.h"
 #include "modex/plan/reach_eval.h"
+#include "small_models.h"
 
 using namespace modex;
 namespace fs = std::filesystem;
@@ -101,24 +102,13 @@ int main(int argc, char** argv) {
   // small quasi-static models of the allegro, trained here, handed to the planner by parameter
   const fs::path dir = fs::temp_directory_path() / ("modex_planner_" + std::to_string(::getpid()));
   fs::create_directories(dir);
-  const HandDescription hand = loadHand("allegro");
-  const auto sim = SimModel::load(hand);
-  ExploreConfig e;
-  e.setting = Setting::kQuasiStatic;
-  e.transitions = 3000;
-  e.seed = 1;
-  const TransitionSet data = explore(sim, e);
-  e.seed = 2;
-  e.transitions = 300;
-  g_targets = plan::drawTargets(explore(sim, e), 10, 3);
-  for (auto kind : {learn::ModelKind::kForward, learn::ModelKind::kInverse}) {
-    learn::TrainConfig cfg = learn::defaultTrainConfig(kind, Setting::kQuasiStatic);
-    cfg.hidden = {128, 128};
-    cfg.epochs = 60;
-    cfg.learning_rate = 1e-3;
-    learn::TrainResult r = learn::train(data, cfg);
+  auto small = modex::testing::trainSmallAllegroModels();
+  g_targets = small.targets;
+  for (auto& [kind, model] : {std::make_pair(learn::ModelKind::kForward, small.models.forward),
+                              std::make_pair(learn::ModelKind::kInverse, small.models.inverse)}) {
     const std::string path = (dir / (learn::modelKindName(kind) + ".modex")).string();
-    learn::saveModel(path, r.info, r.net);
+    learn::ModelInfo info = model->info();
+    learn::saveModel(path, info, model->net());
     ros::param::set(std::string("/planner/") + learn::modelKindName(kind) + "_model", path);
   }
   ros::service::waitForService("/planner/reach", ros::Duration(60));

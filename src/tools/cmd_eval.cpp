@@ -79,11 +79,11 @@ int runGroup(const Args& args, const std::string& hand_name, Setting setting, co
   const fs::path cells = out / "cells" / (tag + ".csv");
   const auto methods = splitList(args.get("methods", "fm_rs,fm_bgd,fm_cem,modex,sim_cem"));
   const auto done = doneMethods(cells.string());
-  std::vector<std::string> todo;
+  std::vector<std::string> pending;
   for (const auto& m : methods) {
-    if (!done.count(m)) todo.push_back(m);
+    if (!done.count(m)) pending.push_back(m);
   }
-  if (todo.empty()) {
+  if (pending.empty()) {
     std::printf("[%s] all cells done\n", tag.c_str());
     return 0;
   }
@@ -138,7 +138,7 @@ int runGroup(const Args& args, const std::string& hand_name, Setting setting, co
   const bool fresh = !fs::exists(cells);
   std::ofstream csv(cells, std::ios::app);
   if (fresh) csv << kCsvHeader << "\n";
-  for (const auto& name : todo) {
+  for (const auto& name : pending) {
     const plan::Method method = plan::parseMethod(name);
     plan::ReachEvalConfig eval;
     // the slow cells (MuJoCo as the model; 50k-sample shooting; BGD's 100 gradient steps) get fewer episodes

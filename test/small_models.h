@@ -1,0 +1,40 @@
+// For tests: small quasi-static internal models of the Allegro, trained in a
+// few seconds, and held-out targets for them. Shared by the planner tests.
+#pragma once
+#include "modex/core/explore.h"
+#include "modex/learn/trainer.h"
+#include "modex/plan/reach_eval.h"
+
+namespace modex::testing {
+
+struct SmallAllegroModels {
+  HandDescription hand;
+  plan::ModelSet models;               // forward, inverse and the simulator
+  std::vector<torch::Tensor> targets;  // 10 next states of a held-out exploration
+};
+
+inline SmallAllegroModels trainSmallAllegroModels() {
+  SmallAllegroModels out;
+  out.hand = loadHand("allegro");
+  out.models.simulator = SimModel::load(out.hand);
+  ExploreConfig e;
+  e.setting = Setting::kQuasiStatic;
+  e.transitions = 3000;
+  e.seed = 1;
+  const TransitionSet data = explore(out.models.simulator, e);
+  e.seed = 2;
+  e.transitions = 300;
+  out.targets = plan::drawTargets(explore(out.models.simulator, e), 10, 3);
+  for (auto kind : {learn::ModelKind::kForward, learn::ModelKind::kInverse}) {
+    learn::TrainConfig cfg = learn::defaultTrainConfig(kind, Setting::kQuasiStatic);
+    cfg.hidden = {128, 128};
+    cfg.epochs = 60;
+    cfg.learning_rate = 1e-3;
+    const learn::TrainResult r = learn::train(data, cfg);
+    (kind == learn::ModelKind::kForward ? out.models.forward : out.models.inverse) =
+        std::make_shared<learn::InternalModel>(r.info, r.net);
+  }
+  return out;
+}
+
+}  // namespace modex::testing
