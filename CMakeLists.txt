@@ -9,13 +9,17 @@ endif()
 
 find_package(catkin REQUIRED COMPONENTS
   roscpp message_generation std_msgs std_srvs sensor_msgs geometry_msgs
-  visualization_msgs rosgraph_msgs tf2_ros rosbag)
+  visualization_msgs rosgraph_msgs tf2_ros rosbag diagnostic_msgs diagnostic_updater
+  cv_bridge image_transport)
 find_package(mujoco REQUIRED)
 find_package(Torch REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(Eigen3 REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(urdfdom REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc)
+find_package(apriltag REQUIRED)
+find_package(CURL REQUIRED)
 
 add_message_files(FILES HandState.msg HandCommand.msg Transition.msg TrainProgress.msg)
 add_service_files(FILES GetHandInfo.srv ResetHand.srv StepHand.srv SetActuatorFault.srv
@@ -26,7 +30,8 @@ catkin_package(
   INCLUDE_DIRS include
   LIBRARIES modex_core modex_learn modex_plan modex_ros
   CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs sensor_msgs geometry_msgs
-                 visualization_msgs rosgraph_msgs tf2_ros rosbag)
+                 visualization_msgs rosgraph_msgs tf2_ros rosbag diagnostic_msgs diagnostic_updater
+                 cv_bridge image_transport)
 
 # --- core: plain C++17, no ROS header (hand descriptions, MuJoCo, kinematics) ---
 add_library(modex_core
@@ -65,6 +70,12 @@ target_include_directories(modex_ros PUBLIC include ${catkin_INCLUDE_DIRS})
 target_link_libraries(modex_ros modex_core ${catkin_LIBRARIES})
 add_dependencies(modex_ros ${PROJECT_NAME}_generate_messages_cpp)
 
+# --- xhand: the real hand's protocol, transports and device emulator (no ROS) ---
+
+# --- vision: AprilTag detection and object pose (no ROS) ---
+
+# --- gesture: LLM client, cost-function compiler and checker (libtorch, no ROS) ---
+
 # --- the command-line tool: `rosrun modex modex <subcommand>`, no ROS master needed ---
 add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp src/tools/cmd_learn.cpp
   src/tools/cmd_plan.cpp src/tools/cmd_eval.cpp)
@@ -94,6 +105,12 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_plan modex_plan gtest_main)
   target_compile_definitions(test_plan PRIVATE MODEX_CLI="$<TARGET_FILE:modex_cli>")
   add_dependencies(test_plan modex_cli)
+  # xhand tests
+
+  # vision tests
+
+  # gesture tests
+
   add_rostest_gtest(test_sim_hand_node test/sim_hand_node.test test/test_sim_hand_node.cpp)
   target_link_libraries(test_sim_hand_node modex_ros ${GTEST_LIBRARIES})
   add_rostest_gtest(test_planner_node test/planner_node.test test/test_planner_node.cpp)

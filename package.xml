@@ -22,6 +22,10 @@
   <depend>rosgraph_msgs</depend>
   <depend>tf2_ros</depend>
   <depend>rosbag</depend>
+  <depend>diagnostic_msgs</depend>
+  <depend>diagnostic_updater</depend>
+  <depend>cv_bridge</depend>
+  <depend>image_transport</depend>
   <exec_depend>robot_state_publisher</exec_depend>
   <exec_depend>rviz</exec_depend>
   <test_depend>rostest</test_depend>

@@ -21,6 +21,9 @@ PACKAGES=(
   libeigen3-dev libyaml-cpp-dev nlohmann-json3-dev libopenblas0-pthread
   # the networks: libtorch (CPU); python3-matplotlib draws the docs' plots
   libtorch-dev python3-matplotlib
+  # the real setup: camera images, AprilTags, diagnostics; the LLM client's HTTP
+  libopencv-dev libcv-bridge-dev libimage-transport-dev libapriltag-dev
+  libdiagnostic-updater-dev libcurl4-openssl-dev
   libgtest-dev
 )
 if ! dpkg -s "${PACKAGES[@]}" >/dev/null 2>&1; then
