@@ -28,7 +28,7 @@ generate_messages(DEPENDENCIES std_msgs geometry_msgs)
 
 catkin_package(
   INCLUDE_DIRS include
-  LIBRARIES modex_core modex_learn modex_plan modex_ros
+  LIBRARIES modex_core modex_learn modex_plan modex_gesture modex_ros
   CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs sensor_msgs geometry_msgs
                  visualization_msgs rosgraph_msgs tf2_ros rosbag diagnostic_msgs diagnostic_updater
                  cv_bridge image_transport)
@@ -75,6 +75,18 @@ add_dependencies(modex_ros ${PROJECT_NAME}_generate_messages_cpp)
 # --- vision: AprilTag detection and object pose (no ROS) ---
 
 # --- gesture: LLM client, cost-function compiler and checker (libtorch, no ROS) ---
+add_library(modex_gesture
+  src/gesture/cost_source.cpp
+  src/gesture/conventions.cpp
+  src/gesture/library.cpp
+  src/gesture/prompt.cpp
+  src/gesture/check.cpp
+  src/gesture/llm_client.cpp
+  src/gesture/script_cost.cpp
+  src/gesture/gesture_planner.cpp)
+target_include_directories(modex_gesture PUBLIC include)
+target_link_libraries(modex_gesture PUBLIC modex_plan CURL::libcurl yaml-cpp)
+target_compile_options(modex_gesture PRIVATE -Wall)
 
 # --- the command-line tool: `rosrun modex modex <subcommand>`, no ROS master needed ---
 add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp src/tools/cmd_learn.cpp
@@ -110,6 +122,10 @@ if(CATKIN_ENABLE_TESTING)
   # vision tests
 
   # gesture tests
+  catkin_add_gtest(test_gesture_source test/test_gesture_source.cpp)
+  target_link_libraries(test_gesture_source modex_gesture gtest_main)
+  catkin_add_gtest(test_gesture test/test_gesture.cpp)
+  target_link_libraries(test_gesture modex_gesture gtest_main)
 
   add_rostest_gtest(test_sim_hand_node test/sim_hand_node.test test/test_sim_hand_node.cpp)
   target_link_libraries(test_sim_hand_node modex_ros ${GTEST_LIBRARIES})

@@ -12,3 +12,12 @@ finger_labels: [index, middle, ring, thumb]
 action_map: linear
 skip_frames: {quasi_static: 50, sequential: 10}
 success_threshold_m: 0.015
+# Gesture cost functions see fingertips [N, 4, 3] in the palm frame, in the
+# index order of the paper's Allegro prompt (appendix), so that its functions run as written.
+gesture:
+  finger_order: [3, 2, 1, 0]     # gesture index -> fingertips index above (thumb, ring, middle, index)
+  indices: "0-thumb, 1-ring finger&little finger, 2-middle finger, 3-index finger"
+  frame: "palm frame: z along the straight fingers, +x the side the fingers curl to (the palm's front), +y towards the index finger"
+  straight: "fingers: large z (fingertip_position[:, i, 2] up); thumb: large y (fingertip_position[:, 0, 1])"
+  curled: "fingers: small z and large x, the tip towards the palm"
+  finger_bases: [ff_proximal, mf_proximal, rf_proximal, th_proximal]   # fingertips order

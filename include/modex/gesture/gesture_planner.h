@@ -1,0 +1,49 @@
+// Realising a gesture with the quasi-static internal model: CEM through the
+// forward model on the gesture's cost, then (bidirectional, the MoDex way)
+// the inverse model proposes the action for the best predicted pose and a
+// second CEM refines from that prior; inside MPC on a hand.
+#pragma once
+#include <atomic>
+#include <functional>
+
+#include "modex/gesture/script_cost.h"
+#include "modex/plan/reach_planner.h"
+
+namespace modex::gesture {
+
+struct GestureConfig {
+  plan::PlannerConfig planner;  // quasi-static Table 2 values, with more CEM iterations (see defaults)
+  int mpc_steps = 2;            // plan, hold, observe, replan
+  bool bidirectional = true;    // use the inverse model when there is one
+  static GestureConfig defaults(const std::string& hand);
+};
+
+struct GestureResult {
+  torch::Tensor action;          // [A], the last action executed
+  torch::Tensor predicted;       // [S], the forward model's prediction for it
+  torch::Tensor final_state;     // [S], observed at the end
+  double predicted_cost = 0;
+  double final_cost = 0;         // the cost function on the observed state
+  int steps = 0;
+  bool stopped = false;
+  std::vector<double> step_ms;
+};
+
+class GesturePlanner {
+ public:
+  // Needs a quasi-static forward model of this hand; the inverse model is optional.
+  GesturePlanner(const HandDescription& hand, const plan::ModelSet& models, const GestureConfig& config);
+  plan::PlanResult plan(const torch::Tensor& state, ScriptCost& cost);
+  // Throws modex::Error (and executes nothing more) when a plan or the cost is not finite.
+  GestureResult realise(plan::HandEnvironment& env, ScriptCost& cost, const std::atomic<bool>* stop = nullptr,
+                        const std::function<void(const plan::PlanResult&)>& on_plan = nullptr);
+
+ private:
+  HandDescription hand_;
+  plan::ModelSet models_;
+  GestureConfig config_;
+  std::unique_ptr<plan::LearnedDynamics> dynamics_;
+  std::unique_ptr<plan::CemOptimizer> cem_;
+};
+
+}  // namespace modex::gesture

@@ -1,0 +1,87 @@
+#include "modex/gesture/gesture_planner.h"
+
+#include <chrono>
+
+#include "modex/core/error.h"
+
+namespace modex::gesture {
+
+GestureConfig GestureConfig::defaults(const std::string& hand) {
+  GestureConfig c;
+  c.planner = plan::PlannerConfig::defaults(Setting::kQuasiStatic, hand);
+  // a gesture cost has no zero to reach: more iterations let CEM settle on the pose
+  c.planner.iterations = 10;
+  c.planner.warm_start = false;
+  return c;
+}
+
+GesturePlanner::GesturePlanner(const HandDescription& hand, const plan::ModelSet& models, const GestureConfig& config)
+    : hand_(hand), models_(models), config_(config) {
+  if (!models.forward) throw Error("gestures need a quasi-static forward model");
+  models.forward->checkFor(hand, learn::ModelKind::kForward, "the forward model");
+  if (models.forward->info().setting != Setting::kQuasiStatic) {
+    throw Error("gestures use the quasi-static internal model; the forward model was trained on " +
+                settingName(models.forward->info().setting) + " data");
+  }
+  if (models.inverse) {
+    models.inverse->checkFor(hand, learn::ModelKind::kInverse, "the inverse model");
+    if (models.inverse->info().setting != Setting::kQuasiStatic) {
+      throw Error("gestures use the quasi-static internal model; the inverse model was trained on " +
+                  settingName(models.inverse->info().setting) + " data");
+    }
+  }
+  config_.planner.validate(plan::Method::kFmCem);
+  if (config_.mpc_steps < 1) throw Error("gesture mpc_steps must be >= 1");
+  dynamics_ = std::make_unique<plan::LearnedDynamics>(models.forward);
+  cem_ = std::make_unique<plan::CemOptimizer>(config_.planner);
+}
+
+plan::PlanResult GesturePlanner::plan(const torch::Tensor& state, ScriptCost& cost) {
+  const auto t0 = std::chrono::steady_clock::now();
+  cem_->resetMemory();
+  plan::PlanResult best = cem_->plan(state, *dynamics_, cost, nullptr);
+  if (config_.bidirectional && models_.inverse) {
+    // the inverse model's action for the best pose CEM found, as the prior of a second CEM
+    const torch::Tensor pose = best.predicted[best.predicted.size(0) - 1];
+    const plan::Prior prior =
+        plan::inversePrior(*models_.inverse, state, pose, config_.planner.horizon, config_.planner.prior_variance_fallback);
+    plan::PlanResult refined = cem_->plan(state, *dynamics_, cost, &prior);
+    refined.samples_used += best.samples_used;
+    refined.iterations += best.iterations;
+    if (refined.cost <= best.cost) {
+      best = refined;
+    } else {
+      best.samples_used = refined.samples_used;
+      best.iterations = refined.iterations;
+    }
+  }
+  best.compute_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return best;
+}
+
+GestureResult GesturePlanner::realise(plan::HandEnvironment& env, ScriptCost& cost, const std::atomic<bool>* stop,
+                                      const std::function<void(const plan::PlanResult&)>& on_plan) {
+  GestureResult r;
+  torch::Tensor state = env.observe();
+  for (int step = 0; step < config_.mpc_steps; ++step) {
+    if (stop && stop->load()) {
+      r.stopped = true;
+      break;
+    }
+    const plan::PlanResult p = plan(state, cost);
+    r.step_ms.push_back(p.compute_ms);
+    if (on_plan) on_plan(p);
+    if (!torch::isfinite(p.actions).all().item<bool>()) throw Error("the gesture plan is not finite; nothing was executed");
+    r.action = p.actions[0].clone();
+    r.predicted = p.predicted[p.predicted.size(0) - 1].clone();
+    r.predicted_cost = p.cost;
+    env.apply(r.action);
+    ++r.steps;
+    state = env.observe();
+  }
+  r.final_state = state;
+  r.final_cost = cost.ofStates(state).item<double>();
+  return r;
+}
+
+}  // namespace modex::gesture
