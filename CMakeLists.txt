@@ -90,9 +90,9 @@ target_compile_options(modex_gesture PRIVATE -Wall)
 
 # --- the command-line tool: `rosrun modex modex <subcommand>`, no ROS master needed ---
 add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp src/tools/cmd_learn.cpp
-  src/tools/cmd_plan.cpp src/tools/cmd_eval.cpp)
+  src/tools/cmd_plan.cpp src/tools/cmd_eval.cpp src/tools/cmd_gesture.cpp)
 set_target_properties(modex_cli PROPERTIES OUTPUT_NAME modex)
-target_link_libraries(modex_cli modex_ros modex_plan)
+target_link_libraries(modex_cli modex_ros modex_plan modex_gesture)
 
 foreach(node sim_hand_node random_driver_node explorer_node transition_markers_node)
   add_executable(${node} src/nodes/${node}.cpp)

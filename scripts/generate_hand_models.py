@@ -262,11 +262,16 @@ def allegro():
         acts.append(position_actuator("tha%d" % i, "thj%d" % i, th_rng[i][0], th_rng[i][1], 3.0))
     th_distal = Body("th_distal", (0, 0, 0.0177), joints=[Joint("thj3", (0, 1, 0), *th_rng[3])],
                      geoms=[capsule((0, 0, 0), (0, 0, 0.0323), 0.012, 0.0556)], sites=[("th_tip", (0, 0, 0.0443))])
-    th_medial = Body("th_medial", (0, 0, 0.0514), joints=[Joint("thj2", (0, 1, 0), *th_rng[2])],
-                     geoms=[capsule((0, 0, 0), (0, 0, 0.0177), 0.0098, 0.038)], children=[th_distal])
+    th_distal.pos = (0, 0, 0.0514)
+    th_medial = Body("th_medial", (0, 0, 0.0177), joints=[Joint("thj2", (0, 1, 0), *th_rng[2])],
+                     geoms=[capsule((0, 0, 0), (0, 0, 0.0514), 0.0098, 0.038)], children=[th_distal])
     th_proximal = Body("th_proximal", (-0.027, 0.005, 0.0399), joints=[Joint("thj1", (0, 0, 1), *th_rng[1])],
-                       geoms=[capsule((0, 0, 0), (0, 0, 0.0514), 0.0098, 0.0388)], children=[th_medial])
-    th_base = Body("th_base", (-0.0182, 0.019333, -0.045987), axis_angle_quat((0, 1, 0), -math.pi / 2),
+                       geoms=[capsule((0, 0, 0), (0, 0, 0.0177), 0.0098, 0.0388)], children=[th_medial])
+    # the published base orientation, rpy (pi, -1.48353, pi/2): the thumb starts pointing along +y
+    # (beside the index finger) and thj0 swings it round to the palm's front (+x), opposite the fingers
+    th_base_quat = quat_mul(quat_mul(axis_angle_quat((0, 0, 1), math.pi / 2), axis_angle_quat((0, 1, 0), -1.48353)),
+                            axis_angle_quat((1, 0, 0), math.pi))
+    th_base = Body("th_base", (-0.0182, 0.019333, -0.045987), th_base_quat,
                    joints=[Joint("thj0", (-1, 0, 0), *th_rng[0])],
                    geoms=[box((0, 0, 0), (0.0089, 0.0089, 0.0089), 0.0176)], children=[th_proximal])
     palm = Body("palm", (0, 0, 0), geoms=[box((-0.0093, 0, -0.0475), (0.0204, 0.0565, 0.0475), 0.4154)],

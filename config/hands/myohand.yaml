@@ -16,3 +16,11 @@ finger_labels: [thumb, index, middle, ring, little]
 action_map: myosuite_sigmoid
 skip_frames: {quasi_static: 100, sequential: 5}
 success_threshold_m: 0.0125
+# Gesture cost functions see fingertips [N, 5, 3] in the hand frame above, thumb first.
+gesture:
+  finger_order: [0, 1, 2, 3, 4]  # gesture index -> fingertips index above
+  indices: "0-thumb, 1-index finger, 2-middle finger, 3-ring finger, 4-little finger"
+  frame: "forearm frame: z along the forearm and the straight fingers, -y the palm's side (fingers curl towards -y), +x the thumb's side"
+  straight: "fingers: large z (fingertip_position[:, i, 2] up); thumb: large x (fingertip_position[:, 0, 0], out to the side)"
+  curled: "fingers: small z, the tip down towards the palm (-y)"
+  finger_bases: [proximal_thumb, proxph2, proxph3, proxph4, proxph5]   # fingertips order

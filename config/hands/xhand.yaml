@@ -15,3 +15,11 @@ finger_labels: [thumb, index, middle, ring, little]
 action_map: linear
 skip_frames: {quasi_static: 100, sequential: 50}
 success_threshold_m: 0.015
+# Gesture cost functions see fingertips [N, 5, 3] in the hand frame above, thumb first.
+gesture:
+  finger_order: [0, 1, 2, 3, 4]  # gesture index -> fingertips index above
+  indices: "0-thumb, 1-index finger, 2-middle finger, 3-ring finger, 4-little finger"
+  frame: "hand frame (right_hand_link): the straight fingers point along -z, +y the palm's side (fingers curl towards +y), +x the thumb's side"
+  straight: "fingers: small z (fingertip_position[:, i, 2] down, the fingers point along -z); thumb: large x (fingertip_position[:, 0, 0], out to the side)"
+  curled: "fingers: large z and large y, the tip up towards the palm"
+  finger_bases: [thumb_link2, index_link1, mid_link1, ring_link1, pinky_link1]   # fingertips order

@@ -78,23 +78,23 @@
   </link>
   <joint name="rf_tip_fixed" type="fixed"><parent link="rf_distal"/><child link="rf_tip"/><origin xyz="0 0 0.031" rpy="0 0 0"/></joint>
   <link name="rf_tip"><visual><geometry><sphere radius="0.005"/></geometry><material name="tip"/></visual></link>
-  <joint name="thj0" type="revolute"><parent link="palm"/><child link="th_base"/><origin xyz="-0.0182 0.019333 -0.045987" rpy="0 -1.5708 0"/><axis xyz="-1 0 0"/><limit lower="0.263" upper="1.396" effort="10" velocity="10"/></joint>
+  <joint name="thj0" type="revolute"><parent link="palm"/><child link="th_base"/><origin xyz="-0.0182 0.019333 -0.045987" rpy="3.14159 -1.48353 1.5708"/><axis xyz="-1 0 0"/><limit lower="0.263" upper="1.396" effort="10" velocity="10"/></joint>
   <link name="th_base">
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.0178 0.0178 0.0178"/></geometry><material name="hand"/></visual>
   </link>
   <joint name="thj1" type="revolute"><parent link="th_base"/><child link="th_proximal"/><origin xyz="-0.027 0.005 0.0399" rpy="0 0 0"/><axis xyz="0 0 1"/><limit lower="-0.105" upper="1.163" effort="10" velocity="10"/></joint>
   <link name="th_proximal">
-    <visual><origin xyz="0 0 0.0257" rpy="0 0 0"/><geometry><cylinder radius="0.0098" length="0.0514"/></geometry><material name="hand"/></visual>
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.0098"/></geometry><material name="hand"/></visual>
-    <visual><origin xyz="0 0 0.0514" rpy="0 0 0"/><geometry><sphere radius="0.0098"/></geometry><material name="hand"/></visual>
-  </link>
-  <joint name="thj2" type="revolute"><parent link="th_proximal"/><child link="th_medial"/><origin xyz="0 0 0.0514" rpy="0 0 0"/><axis xyz="0 1 0"/><limit lower="-0.189" upper="1.644" effort="10" velocity="10"/></joint>
-  <link name="th_medial">
     <visual><origin xyz="0 0 0.00885" rpy="0 0 0"/><geometry><cylinder radius="0.0098" length="0.0177"/></geometry><material name="hand"/></visual>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.0098"/></geometry><material name="hand"/></visual>
     <visual><origin xyz="0 0 0.0177" rpy="0 0 0"/><geometry><sphere radius="0.0098"/></geometry><material name="hand"/></visual>
   </link>
-  <joint name="thj3" type="revolute"><parent link="th_medial"/><child link="th_distal"/><origin xyz="0 0 0.0177" rpy="0 0 0"/><axis xyz="0 1 0"/><limit lower="-0.162" upper="1.719" effort="10" velocity="10"/></joint>
+  <joint name="thj2" type="revolute"><parent link="th_proximal"/><child link="th_medial"/><origin xyz="0 0 0.0177" rpy="0 0 0"/><axis xyz="0 1 0"/><limit lower="-0.189" upper="1.644" effort="10" velocity="10"/></joint>
+  <link name="th_medial">
+    <visual><origin xyz="0 0 0.0257" rpy="0 0 0"/><geometry><cylinder radius="0.0098" length="0.0514"/></geometry><material name="hand"/></visual>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.0098"/></geometry><material name="hand"/></visual>
+    <visual><origin xyz="0 0 0.0514" rpy="0 0 0"/><geometry><sphere radius="0.0098"/></geometry><material name="hand"/></visual>
+  </link>
+  <joint name="thj3" type="revolute"><parent link="th_medial"/><child link="th_distal"/><origin xyz="0 0 0.0514" rpy="0 0 0"/><axis xyz="0 1 0"/><limit lower="-0.162" upper="1.719" effort="10" velocity="10"/></joint>
   <link name="th_distal">
     <visual><origin xyz="0 0 0.01615" rpy="0 0 0"/><geometry><cylinder radius="0.012" length="0.0323"/></geometry><material name="hand"/></visual>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.012"/></geometry><material name="hand"/></visual>

@@ -70,16 +70,16 @@
           </body>
         </body>
       </body>
-      <body name="th_base" pos="-0.0182 0.019333 -0.045987" quat="0.707107 -0 -0.707107 -0">
+      <body name="th_base" pos="-0.0182 0.019333 -0.045987" quat="-0.477714 0.521334 0.521334 0.477714">
         <joint name="thj0" axis="-1 0 0" range="0.263 1.396"/>
         <geom name="th_base_g0" type="box" mass="0.0176" contype="8" conaffinity="1015" pos="0 0 0" size="0.0089 0.0089 0.0089"/>
         <body name="th_proximal" pos="-0.027 0.005 0.0399" quat="1 0 0 0">
           <joint name="thj1" axis="0 0 1" range="-0.105 1.163"/>
-          <geom name="th_proximal_g0" type="capsule" mass="0.0388" contype="8" conaffinity="1015" fromto="0 0 0 0 0 0.0514" size="0.0098"/>
-          <body name="th_medial" pos="0 0 0.0514" quat="1 0 0 0">
+          <geom name="th_proximal_g0" type="capsule" mass="0.0388" contype="8" conaffinity="1015" fromto="0 0 0 0 0 0.0177" size="0.0098"/>
+          <body name="th_medial" pos="0 0 0.0177" quat="1 0 0 0">
             <joint name="thj2" axis="0 1 0" range="-0.189 1.644"/>
-            <geom name="th_medial_g0" type="capsule" mass="0.038" contype="8" conaffinity="1015" fromto="0 0 0 0 0 0.0177" size="0.0098"/>
-            <body name="th_distal" pos="0 0 0.0177" quat="1 0 0 0">
+            <geom name="th_medial_g0" type="capsule" mass="0.038" contype="8" conaffinity="1015" fromto="0 0 0 0 0 0.0514" size="0.0098"/>
+            <body name="th_distal" pos="0 0 0.0514" quat="1 0 0 0">
               <joint name="thj3" axis="0 1 0" range="-0.162 1.719"/>
               <geom name="th_distal_g0" type="capsule" mass="0.0556" contype="8" conaffinity="1015" fromto="0 0 0 0 0 0.0323" size="0.012"/>
               <site name="th_tip" pos="0 0 0.0443"/>

@@ -84,4 +84,21 @@ GestureResult GesturePlanner::realise(plan::HandEnvironment& env, ScriptCost& co
   return r;
 }
 
+GestureTrial tryGestureInSim(const std::shared_ptr<const SimModel>& sim, GesturePlanner& planner,
+                             const GestureConventions& conventions, const LibraryGesture& gesture, std::uint64_t seed) {
+  if (!gesture.check) throw Error("gesture '" + gesture.name + "' has no geometric check in the library");
+  GestureTrial t;
+  t.name = gesture.name;
+  SimHand hand(sim);
+  hand.reset(seed);
+  plan::SimEnvironment env(&hand, Setting::kQuasiStatic);
+  const auto t0 = std::chrono::steady_clock::now();
+  ScriptCost cost(gesture.source, conventions, env.observe());
+  t.compile_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  t.result = planner.realise(env, cost);
+  t.check = evaluateCheck(*gesture.check, conventions, hand);
+  t.passed = t.check.passed;
+  return t;
+}
+
 }  // namespace modex::gesture

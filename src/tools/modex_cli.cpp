@@ -21,6 +21,7 @@ int benchPlan(const Args& args);
 int reach(const Args& args);
 int evalReach(const Args& args, char** argv);
 int evalAblation(const Args& args);
+int gestureCommand(const Args& args);
 
 namespace {
 
@@ -52,7 +53,12 @@ const char* kUsage =
     "        [--jobs 2] [--transitions-qs N] [--transitions-seq N] [--epochs-qs E] [--epochs-seq E]\n"
     "                                the paper's Table 1 study, resumable; reach.csv and reach.md\n"
     "  eval ablation [--hand myohand] [--setting S] [--methods modex,fm_cem,sim_cem] [--episodes 30]\n"
-    "                                reach error against planning samples and CEM iterations\n";
+    "                                reach error against planning samples and CEM iterations\n"
+    "  gesture [--hand allegro] [--names ok,scissors|all] [--forward fm.modex --inverse im.modex | --transitions N]\n"
+    "        [--text \"a request\" --llm-url URL --llm-model M [--llm-key-env OPENAI_API_KEY] [--save name]]\n"
+    "        [--library file.yaml] [--steps 2] [--bidirectional true]\n"
+    "                                realise gestures in sim with the quasi-static model and check their geometry\n"
+    "  gesture prompt [--hand H] [--request text]   the few-shot prompt an LLM is sent\n";
 
 int hands() {
   for (const auto& name : knownHands()) {
@@ -119,6 +125,7 @@ int main(int argc, char** argv) {
       return benchPlan(args);
     }
     if (cmd == "reach") return reach(args);
+    if (cmd == "gesture") return gestureCommand(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "reach") return evalReach(args, argv);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "ablation") return evalAblation(args);
     std::fprintf(stderr, "modex: unknown subcommand '%s'\n%s", cmd.c_str(), kUsage);

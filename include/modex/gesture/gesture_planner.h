@@ -6,6 +6,7 @@
 #include <atomic>
 #include <functional>
 
+#include "modex/gesture/check.h"
 #include "modex/gesture/script_cost.h"
 #include "modex/plan/reach_planner.h"
 
@@ -45,5 +46,17 @@ class GesturePlanner {
   std::unique_ptr<plan::LearnedDynamics> dynamics_;
   std::unique_ptr<plan::CemOptimizer> cem_;
 };
+
+// One library gesture on a simulated hand: reset (seed), realise with the
+// planner, then the gesture's geometric check on the pose reached.
+struct GestureTrial {
+  std::string name;
+  bool passed = false;
+  CheckOutcome check;
+  GestureResult result;
+  double compile_ms = 0;
+};
+GestureTrial tryGestureInSim(const std::shared_ptr<const SimModel>& sim, GesturePlanner& planner,
+                             const GestureConventions& conventions, const LibraryGesture& gesture, std::uint64_t seed);
 
 }  // namespace modex::gesture

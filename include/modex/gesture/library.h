@@ -16,8 +16,8 @@ struct GestureCheck {
   double touch_max_m = 0.02;
   std::vector<std::string> extended;  // fingers that must be straight
   std::vector<std::string> curled;    // fingers that must be curled
-  double extended_min_ratio = 0.85;   // tip-to-base distance / that of the straight finger
-  double curled_max_ratio = 0.75;
+  double extended_min_ratio = 0.9;    // tip-to-base distance / that of the straight finger
+  double curled_max_ratio = 0.8;      // straight fingers measure 0.99, fists 0.3-0.7, half-bent 0.8
   std::string describe() const;       // "thumb-index <= 2.0 cm; extended: middle, ring; ..."
 };
 
