@@ -23,7 +23,7 @@ find_package(CURL REQUIRED)
 
 add_message_files(FILES HandState.msg HandCommand.msg Transition.msg TrainProgress.msg)
 add_service_files(FILES GetHandInfo.srv ResetHand.srv StepHand.srv SetActuatorFault.srv
-  TrainModel.srv FineTuneModel.srv PlanReach.srv Reach.srv)
+  TrainModel.srv FineTuneModel.srv PlanReach.srv Reach.srv Gesture.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs)
 
 catkin_package(
@@ -101,7 +101,7 @@ endforeach()
 add_executable(trainer_node src/nodes/trainer_node.cpp)
 target_link_libraries(trainer_node modex_ros modex_learn)
 add_executable(planner_node src/nodes/planner_node.cpp)
-target_link_libraries(planner_node modex_ros modex_plan)
+target_link_libraries(planner_node modex_ros modex_plan modex_gesture)
 
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
@@ -130,7 +130,7 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest_gtest(test_sim_hand_node test/sim_hand_node.test test/test_sim_hand_node.cpp)
   target_link_libraries(test_sim_hand_node modex_ros ${GTEST_LIBRARIES})
   add_rostest_gtest(test_planner_node test/planner_node.test test/test_planner_node.cpp)
-  target_link_libraries(test_planner_node modex_ros modex_plan ${GTEST_LIBRARIES})
+  target_link_libraries(test_planner_node modex_ros modex_plan modex_gesture ${GTEST_LIBRARIES})
   add_rostest_gtest(test_pipeline test/pipeline.test test/test_pipeline.cpp)
   target_link_libraries(test_pipeline modex_ros modex_learn ${GTEST_LIBRARIES})
 endif()

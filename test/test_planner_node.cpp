@@ -7,10 +7,13 @@
 #include <filesystem>
 #include <mutex>
 
+#include "fake_llm_server.h"
+#include "modex/Gesture.h"
 #include "modex/HandState.h"
 #include "modex/PlanReach.h"
 #include "modex/Reach.h"
 #include "modex/core/explore.h"
+#include "modex/gesture/library.h"
 #include "modex/learn/trainer.h"
 #include "modex/plan/reach_eval.h"
 #include "small_models.h"
@@ -20,6 +23,7 @@ namespace fs = std::filesystem;
 
 namespace {
 std::vector<torch::Tensor> g_targets;
+fs::path g_dir;
 std::mutex g_mutex;
 double g_last_stamp = -1;
 
@@ -40,6 +44,21 @@ modex::Reach reach(const std::vector<double>& target, const std::string& method 
   r.request.method = method;
   EXPECT_TRUE(ros::service::call("/planner/reach", r));
   return r;
+}
+
+modex::Gesture callGesture(const std::string& name, const std::string& text = "", const std::string& save_as = "") {
+  modex::Gesture g;
+  g.request.name = name;
+  g.request.text = text;
+  g.request.save_as = save_as;
+  EXPECT_TRUE(ros::service::call("/planner/gesture", g));
+  return g;
+}
+
+double tipDistance(const std::vector<double>& tips, int a, int b) {
+  double d = 0;
+  for (int k = 0; k < 3; ++k) d += (tips[3 * a + k] - tips[3 * b + k]) * (tips[3 * a + k] - tips[3 * b + k]);
+  return std::sqrt(d);
 }
 }  // namespace
 
@@ -85,6 +104,77 @@ TEST(PlannerNode, BadRequestsFailWithAReasonAndNothingMoves) {
   ros::param::set("/planner/forward_model", "/no/such/model.modex");
   expectFailure(reach(asVector(g_targets[0])), "/no/such/model.modex");
   EXPECT_EQ(lastStamp(), before) << "a failed plan must not move the hand";
+  ros::param::set("/planner/forward_model", (g_dir / "forward.modex").string());
+}
+
+// Allegro fingertips in the state: index 0, middle 1, ring 2, thumb 3.
+TEST(PlannerNodeGesture, LibraryGestureIsRealisedOnTheHand) {
+  const double before = lastStamp();
+  const modex::Gesture g = callGesture("ok");
+  ASSERT_TRUE(g.response.success) << g.response.message;
+  EXPECT_EQ(g.response.function_name, "gesture_ok_allegro");
+  EXPECT_GE(g.response.steps, 1);
+  ASSERT_EQ(g.response.final_fingertips.size(), 12u);
+  EXPECT_LT(tipDistance(g.response.final_fingertips, 3, 0), 0.03) << "thumb and index should meet";
+  EXPECT_GT(lastStamp(), before) << "the hand did not move";
+  EXPECT_FALSE(callGesture("no_such_gesture").response.success);
+}
+
+TEST(PlannerNodeGesture, TextRequestGoesThroughTheLlmAndIsSaved) {
+  modex::testing::FakeLlmServer server;
+  const std::string scissors = modex::gesture::GestureLibrary::load(
+      modex::gesture::GestureLibrary::defaultPath("allegro"), "allegro").find("scissors")->source;
+  server.setReplies({modex::testing::CannedReply::chat("Here you are:\n```python\n" + scissors + "```\n")});
+  const std::string library = (g_dir / "allegro_gestures.yaml").string();
+  fs::copy_file(modex::gesture::GestureLibrary::defaultPath("allegro"), library, fs::copy_options::overwrite_existing);
+  ros::param::set("/planner/llm_url", server.url());
+  ros::param::set("/planner/llm_model", "canned");
+  ros::param::set("/planner/gesture_library", library);
+  const modex::Gesture g = callGesture("", "scissors, please", "scissors_llm");
+  ASSERT_TRUE(g.response.success) << g.response.message;
+  EXPECT_EQ(g.response.function_name, "gesture_scissors_allegro");
+  EXPECT_EQ(g.response.cost_source, scissors);
+  ASSERT_EQ(server.requests().size(), 1u);
+  EXPECT_NE(server.requests()[0].body.find("scissors, please"), std::string::npos);
+  // saved: the library now has it, and it runs by name
+  const auto lib = modex::gesture::GestureLibrary::load(library, "allegro");
+  ASSERT_NE(lib.find("scissors_llm"), nullptr);
+  EXPECT_EQ(lib.find("scissors_llm")->source, scissors);
+  EXPECT_TRUE(callGesture("scissors_llm").response.success);
+}
+
+TEST(PlannerNodeGesture, BrokenOrHostileRepliesAreRefusedAndTheHandStays) {
+  modex::testing::FakeLlmServer server;
+  ros::param::set("/planner/llm_url", server.url());
+  const std::vector<std::pair<std::string, std::string>> replies = {
+      {"I cannot help with that.", "no Python function"},
+      {"```python\ndef gesture_x_allegro(fingertip_position):\n    import os\n    return fingertip_position[:,0,0]\n```",
+       "imports are not allowed"},
+      {"def gesture_x_allegro(fingertip_position):\n    while True:\n        pass\n    return fingertip_position[:,0,0]\n",
+       "while loops are not allowed"},
+      {"def gesture_x_allegro(fingertip_position):\n    return torch.sqrt(fingertip_position[:,0,0] - 1.0)\n", "non-finite"},
+      {"def gesture_x_allegro(fingertip_position):\n    return fingertip_position\n", "expected one cost per sample"},
+      {"def gesture_x_allegro(fingertip_position):\n    torch.save(fingertip_position, 'x')\n    return fingertip_position[:,0,0]\n",
+       "torch.save is not on the allow-list"}};
+  for (const auto& [reply, why] : replies) {
+    SCOPED_TRACE(reply);
+    server.setReplies({modex::testing::CannedReply::chat(reply)});
+    const double before = lastStamp();
+    const modex::Gesture g = callGesture("", "something");
+    EXPECT_FALSE(g.response.success);
+    EXPECT_NE(g.response.message.find(why), std::string::npos) << g.response.message;
+    EXPECT_EQ(lastStamp(), before) << "the hand moved";
+  }
+  server.setReplies({{503, "overloaded", 0}});
+  ros::param::set("/planner/llm_retries", 0);
+  const modex::Gesture g = callGesture("", "something");
+  EXPECT_FALSE(g.response.success);
+  EXPECT_NE(g.response.message.find("HTTP 503"), std::string::npos) << g.response.message;
+  modex::Gesture both;
+  both.request.name = "ok";
+  both.request.text = "ok";
+  ASSERT_TRUE(ros::service::call("/planner/gesture", both));
+  EXPECT_NE(both.response.message.find("exactly one"), std::string::npos);
 }
 
 int main(int argc, char** argv) {
@@ -111,6 +201,7 @@ int main(int argc, char** argv) {
     learn::saveModel(path, info, model->net());
     ros::param::set(std::string("/planner/") + learn::modelKindName(kind) + "_model", path);
   }
+  g_dir = dir;
   ros::service::waitForService("/planner/reach", ros::Duration(60));
   const int rc = RUN_ALL_TESTS();
   ros::shutdown();

@@ -1,8 +1,11 @@
 // planner_node: the internal-model planner behind ROS services.
 //   ~plan  (modex/PlanReach)  one-shot plan from the hand's current state
 //   ~reach (modex/Reach)      MPC until the hand's threshold, max steps, timeout or ~stop
+//   ~gesture (modex/Gesture) a library gesture, a request in words (LLM at ~llm_url)
+//                            or a cost function: planned with the quasi-static model, executed
 //   ~stop  (std_srvs/Trigger) ends a running reach after its current step
-//   ~markers (visualization_msgs/MarkerArray): the target and the imagined best trajectory
+//   ~markers (visualization_msgs/MarkerArray): the target and the imagined best trajectory,
+//                            or the gesture's predicted fingertips and its name
 // It talks to any hand node through the hand interface (`hand` namespace by
 // default): in lockstep it executes with `step`, otherwise it publishes
 // `command` and waits for a fresh `state`. Models: ~forward_model and
@@ -16,12 +19,15 @@
 #include <mutex>
 
 #include "modex/GetHandInfo.h"
+#include "modex/Gesture.h"
 #include "modex/HandCommand.h"
 #include "modex/HandState.h"
 #include "modex/PlanReach.h"
 #include "modex/Reach.h"
 #include "modex/StepHand.h"
 #include "modex/core/error.h"
+#include "modex/gesture/gesture_planner.h"
+#include "modex/gesture/llm_client.h"
 #include "modex/plan/reach_planner.h"
 #include "modex/ros/conversions.h"
 
@@ -121,20 +127,24 @@ class PlannerNode {
     hand_.action_dim = info_.action_dim;
     hand_.hand_frame = info_.hand_frame;
     hand_.success_threshold_m = info_.success_threshold_m;
+    hand_.yaml_text = info_.yaml;  // the gesture conventions live in the hand's YAML
+    hand_.yaml_path = "hand '" + info_.name + "' (get_info)";
+    hand_.fingertips = info_.fingertip_names;
+    hand_.finger_labels = info_.finger_labels;
     env_ = std::make_unique<RosHand>(hand_nh_, info_, setting_);
     markers_ = pnh.advertise<visualization_msgs::MarkerArray>("markers", 1, true);
     services_.push_back(pnh.advertiseService("plan", &PlannerNode::onPlan, this));
     services_.push_back(pnh.advertiseService("reach", &PlannerNode::onReach, this));
     services_.push_back(pnh.advertiseService("stop", &PlannerNode::onStop, this));
+    services_.push_back(pnh.advertiseService("gesture", &PlannerNode::onGesture, this));
     ROS_INFO("planner_node: hand '%s' (%d fingertips, %d actions), %s setting", hand_.name.c_str(),
              hand_.state_dim / 3, hand_.action_dim, settingName(setting_).c_str());
   }
 
  private:
   // (Re)loads models and the planner for a method when parameters changed.
-  plan::ReachPlanner& plannerFor(const std::string& method_name) {
-    const plan::Method method = plan::parseMethod(method_name.empty() ? pnh_.param<std::string>("method", "modex")
-                                                                      : method_name);
+  // (Re)loads the model files named by ~forward_model and ~inverse_model when they changed.
+  void loadModels() {
     const std::string fwd = pnh_.param<std::string>("forward_model", ""), inv = pnh_.param<std::string>("inverse_model", "");
     if (fwd != forward_path_ || inv != inverse_path_) {
       planners_.clear();
@@ -150,6 +160,12 @@ class PlannerNode {
       models_.inverse = std::make_shared<learn::InternalModel>(learn::loadModel(inv));
       models_.inverse->checkFor(hand_, learn::ModelKind::kInverse, inv);
     }
+  }
+
+  plan::ReachPlanner& plannerFor(const std::string& method_name) {
+    const plan::Method method = plan::parseMethod(method_name.empty() ? pnh_.param<std::string>("method", "modex")
+                                                                      : method_name);
+    loadModels();
     if (method != plan::Method::kSimCem && !models_.forward) {
       throw Error("no forward model: set ~forward_model to a model file (see modex train / trainer_node)");
     }
@@ -277,6 +293,126 @@ class PlannerNode {
     } catch (const std::exception& e) {
       res.message = e.what();
       ROS_WARN("planner_node: reach failed: %s", e.what());
+    }
+    return true;
+  }
+
+  void publishGestureMarkers(const std::string& name, const torch::Tensor& predicted) {
+    visualization_msgs::MarkerArray array;
+    visualization_msgs::Marker clear;
+    clear.action = visualization_msgs::Marker::DELETEALL;
+    array.markers.push_back(clear);
+    const torch::Tensor p = predicted.to(torch::kFloat64).contiguous();
+    for (int k = 0; k < hand_.state_dim / 3; ++k) {
+      visualization_msgs::Marker m;
+      m.header.frame_id = hand_.hand_frame;
+      m.header.stamp = ros::Time::now();
+      m.ns = "gesture";
+      m.id = k;
+      m.type = visualization_msgs::Marker::SPHERE;
+      m.pose.position.x = p[3 * k].item<double>();
+      m.pose.position.y = p[3 * k + 1].item<double>();
+      m.pose.position.z = p[3 * k + 2].item<double>();
+      m.pose.orientation.w = 1;
+      m.scale.x = m.scale.y = m.scale.z = 0.015;
+      m.color.r = 0.9f;
+      m.color.b = 0.9f;
+      m.color.a = 0.7f;
+      array.markers.push_back(m);
+    }
+    visualization_msgs::Marker text;
+    text.header.frame_id = hand_.hand_frame;
+    text.header.stamp = ros::Time::now();
+    text.ns = "gesture_name";
+    text.type = visualization_msgs::Marker::TEXT_VIEW_FACING;
+    text.pose.position.z = 0.25;
+    text.pose.orientation.w = 1;
+    text.scale.z = 0.03;
+    text.color.r = text.color.g = text.color.b = text.color.a = 1.0f;
+    text.text = name;
+    array.markers.push_back(text);
+    markers_.publish(array);
+  }
+
+  gesture::LlmConfig llmConfig() const {
+    gesture::LlmConfig c;
+    c.url = pnh_.param<std::string>("llm_url", "");
+    if (c.url.empty()) throw Error("no LLM server: set ~llm_url (e.g. http://127.0.0.1:8080/v1 for llama.cpp)");
+    c.model = pnh_.param<std::string>("llm_model", c.model);
+    c.api_key_env = pnh_.param<std::string>("llm_api_key_env", c.api_key_env);
+    c.timeout_s = pnh_.param("llm_timeout", c.timeout_s);
+    c.retries = pnh_.param("llm_retries", c.retries);
+    return c;
+  }
+
+  bool onGesture(modex::Gesture::Request& req, modex::Gesture::Response& res) {
+    std::unique_lock<std::mutex> busy(busy_, std::try_to_lock);
+    res.success = false;
+    if (!busy.owns_lock()) {
+      res.message = "busy: a reach or gesture is running (call ~stop first)";
+      return true;
+    }
+    stop_ = false;
+    try {
+      const int given = !req.name.empty() + !req.text.empty() + !req.source.empty();
+      if (given != 1) throw Error("give exactly one of name, text or source (got " + std::to_string(given) + ")");
+      if (setting_ != Setting::kQuasiStatic) {
+        throw Error("gestures use the quasi-static internal model: run this planner with ~setting quasi_static");
+      }
+      const gesture::GestureConventions conventions = gesture::loadConventions(hand_);
+      const std::string library_path =
+          pnh_.param<std::string>("gesture_library", gesture::GestureLibrary::defaultPath(hand_.name));
+      gesture::GestureLibrary library = gesture::GestureLibrary::load(library_path, hand_.name);
+      std::string source, label;
+      if (!req.name.empty()) {
+        const gesture::LibraryGesture* g = library.find(req.name);
+        if (!g) throw Error("the gesture library " + library_path + " has no gesture '" + req.name + "'");
+        source = g->source;
+        label = g->name;
+      } else if (!req.text.empty()) {
+        const gesture::LlmClient client(llmConfig());
+        source = gesture::generateCostFunction(client, conventions, library, req.text).source;
+        label = req.text;
+      } else {
+        source = req.source;
+        label = "cost function";
+      }
+      res.cost_source = source;
+      gesture::ScriptCost cost(source, conventions, env_->observe());  // refused here: nothing has moved
+      res.function_name = cost.source().function_name;
+      loadModels();
+      if (!models_.forward) throw Error("no forward model: set ~forward_model to a quasi-static model file");
+      gesture::GestureConfig cfg = gesture::GestureConfig::defaults(hand_.name);
+      cfg.mpc_steps = req.max_steps > 0 ? req.max_steps : pnh_.param("gesture_steps", cfg.mpc_steps);
+      gesture::GesturePlanner planner(hand_, models_, cfg);
+      std::atomic<bool> stop{false};
+      const gesture::GestureResult r = planner.realise(*env_, cost, &stop, [&](const plan::PlanResult& p) {
+        publishGestureMarkers(label, p.predicted[p.predicted.size(0) - 1]);
+        if (stop_ || !ros::ok()) stop = true;
+      });
+      const torch::Tensor f = r.final_state.to(torch::kFloat64).contiguous();
+      res.final_fingertips.assign(f.data_ptr<double>(), f.data_ptr<double>() + f.numel());
+      res.predicted_cost = r.predicted_cost;
+      res.final_cost = r.final_cost;
+      res.steps = r.steps;
+      res.step_ms = r.step_ms;
+      if (!req.save_as.empty()) {
+        gesture::LibraryGesture g;
+        g.name = gesture::checkedGestureName(req.save_as);
+        g.description = req.text.empty() ? label : req.text;
+        g.origin = req.text.empty() ? "user" : "llm " + pnh_.param<std::string>("llm_model", "");
+        g.source = source;
+        library.add(g, false);
+        library.save(library_path);
+      }
+      res.success = true;
+      res.message = std::string(r.stopped ? "stopped" : "done") + ": " + res.function_name + ", " +
+                    std::to_string(r.steps) + " steps, final cost " + std::to_string(r.final_cost) +
+                    (req.save_as.empty() ? "" : ", saved as '" + req.save_as + "' in " + library_path);
+      ROS_INFO("planner_node: gesture %s", res.message.c_str());
+    } catch (const std::exception& e) {
+      res.message = e.what();
+      ROS_WARN("planner_node: gesture failed: %s", e.what());
     }
     return true;
   }
