@@ -1,6 +1,9 @@
 <!-- A simulated hand and the internal-model planner:
      roslaunch modex reach.launch hand:=allegro setting:=quasi_static forward:=/tmp/f.modex inverse:=/tmp/i.modex
-     rosservice call /planner/reach "{target: [...], method: modex}" -->
+     rosservice call /planner/reach "{target: [...], method: modex}"
+     Gestures (quasi-static models): rosservice call /planner/gesture "{name: ok}"
+     or, with an LLM:  roslaunch ... llm_url:=http://127.0.0.1:8080/v1 llm_model:=qwen2.5-coder
+                       rosservice call /planner/gesture "{text: 'peace sign', save_as: peace}" -->
 <launch>
   <arg name="hand" default="allegro"/>
   <arg name="setting" default="quasi_static"/>
@@ -9,6 +12,10 @@
   <arg name="inverse" default=""/>
   <arg name="mode" default="lockstep"/>
   <arg name="rviz" default="false"/>
+  <!-- an OpenAI-compatible chat-completion server; the key is read from the named environment variable -->
+  <arg name="llm_url" default="https://api.openai.com/v1"/>
+  <arg name="llm_model" default="gpt-4"/>
+  <arg name="llm_api_key_env" default="OPENAI_API_KEY"/>
   <include file="$(find modex)/launch/sim.launch">
     <arg name="hand" value="$(arg hand)"/>
     <arg name="mode" value="$(arg mode)"/>
@@ -19,5 +26,8 @@
     <param name="method" value="$(arg method)"/>
     <param name="forward_model" value="$(arg forward)"/>
     <param name="inverse_model" value="$(arg inverse)"/>
+    <param name="llm_url" value="$(arg llm_url)"/>
+    <param name="llm_model" value="$(arg llm_model)"/>
+    <param name="llm_api_key_env" value="$(arg llm_api_key_env)"/>
   </node>
 </launch>

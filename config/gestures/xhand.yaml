@@ -18,7 +18,7 @@ gestures:
           # loss that forces the thumb to be straight
           loss1 = -fingertip_position[:,0,0]
           # loss that forces the index, middle, ring and little fingers to curl towards palm
-          loss2 = -fingertip_position[:,1:, 2].mean(-1)
+          loss2 = (fingertip_position[:,1:, 1] - fingertip_position[:,1:, 2]).mean(-1)
           # combine the losses for all fingers
           loss = 1. * loss1 + 1. * loss2
           return loss
@@ -93,7 +93,7 @@ gestures:
           # loss that forces the little finger to be straight
           loss2 = fingertip_position[:,4, 2]
           # loss that forces the index, middle and ring fingers to curl towards palm
-          loss3 = -fingertip_position[:,1:4, 2].mean(-1)
+          loss3 = (fingertip_position[:,1:4, 1] - fingertip_position[:,1:4, 2]).mean(-1)
           # combine the losses for all fingers
           loss = 1. * loss1 + 1. * loss2 + 1. * loss3
           return loss
@@ -113,7 +113,7 @@ gestures:
           # loss that forces the index finger to be straight
           loss2 = fingertip_position[:,1, 2]
           # loss that forces the middle, ring and little fingers to curl towards palm
-          loss3 = -fingertip_position[:,2:, 2].mean(-1)
+          loss3 = (fingertip_position[:,2:, 1] - fingertip_position[:,2:, 2]).mean(-1)
           # combine the losses for all fingers
           loss = 1. * loss1 + 1. * loss2 + 1. * loss3
           return loss

@@ -21,5 +21,5 @@ gesture:
   indices: "0-thumb, 1-index finger, 2-middle finger, 3-ring finger, 4-little finger"
   frame: "hand frame (right_hand_link): the straight fingers point along -z, +y the palm's side (fingers curl towards +y), +x the thumb's side"
   straight: "fingers: small z (fingertip_position[:, i, 2] down, the fingers point along -z); thumb: large x (fingertip_position[:, 0, 0], out to the side)"
-  curled: "fingers: large z and large y, the tip up towards the palm"
+  curled: "fingers: large z and small y, the tip folded up and back towards the palm (a large z alone is only a right angle: the fingers have two links)"
   finger_bases: [thumb_link2, index_link1, mid_link1, ring_link1, pinky_link1]   # fingertips order
