@@ -71,6 +71,18 @@ target_link_libraries(modex_ros modex_core ${catkin_LIBRARIES})
 add_dependencies(modex_ros ${PROJECT_NAME}_generate_messages_cpp)
 
 # --- xhand: the real hand's protocol, transports and device emulator (no ROS) ---
+add_library(modex_xhand
+  src/xhand/protocol.cpp
+  src/xhand/serial_transport.cpp
+  src/xhand/serial_baud.cpp
+  src/xhand/can_transport.cpp
+  src/xhand/bridge.cpp
+  src/xhand/emulator.cpp)
+target_include_directories(modex_xhand PUBLIC include)
+target_link_libraries(modex_xhand PUBLIC modex_core util)
+target_compile_options(modex_xhand PRIVATE -Wall -Wextra)
+add_executable(xhand_bench src/xhand/xhand_bench.cpp)
+target_link_libraries(xhand_bench modex_xhand pthread)
 
 # --- vision: AprilTag detection and object pose (no ROS) ---
 
@@ -85,6 +97,11 @@ target_link_libraries(modex_cli modex_ros modex_plan)
 foreach(node sim_hand_node random_driver_node explorer_node transition_markers_node)
   add_executable(${node} src/nodes/${node}.cpp)
   target_link_libraries(${node} modex_ros)
+endforeach()
+foreach(node xhand_bridge_node xhand_emulator_node)
+  add_executable(${node} src/nodes/${node}.cpp)
+  target_link_libraries(${node} modex_ros modex_xhand)
+  add_dependencies(${node} ${PROJECT_NAME}_generate_messages_cpp)
 endforeach()
 add_executable(trainer_node src/nodes/trainer_node.cpp)
 target_link_libraries(trainer_node modex_ros modex_learn)
@@ -106,6 +123,11 @@ if(CATKIN_ENABLE_TESTING)
   target_compile_definitions(test_plan PRIVATE MODEX_CLI="$<TARGET_FILE:modex_cli>")
   add_dependencies(test_plan modex_cli)
   # xhand tests
+  catkin_add_gtest(test_xhand test/test_xhand.cpp)
+  target_link_libraries(test_xhand modex_xhand gtest_main pthread)
+  add_rostest_gtest(test_xhand_bridge test/xhand_bridge.test test/test_xhand_bridge.cpp)
+  target_link_libraries(test_xhand_bridge modex_ros modex_xhand ${GTEST_LIBRARIES})
+  add_dependencies(test_xhand_bridge xhand_bridge_node xhand_emulator_node)
 
   # vision tests
 
