@@ -276,11 +276,13 @@ void XhandClient::drainInput() {
 std::optional<Frame> XhandClient::awaitReply(std::uint8_t command) {
   const double deadline = clock_() + config_.reply_timeout_ms / 1000.0;
   std::vector<Frame> frames;
+  bool heard = false;
   for (;;) {
     const int left = static_cast<int>(std::ceil((deadline - clock_()) * 1000.0));
     if (left <= 0) break;
     const std::size_t n = transport_->read(buf_.data(), buf_.size(), left);
     if (n == 0) continue;
+    heard = true;
     parser_.feed(buf_.data(), n, &frames);
     stats_.parser = parser_.stats();
     for (auto& f : frames) {
@@ -298,7 +300,8 @@ std::optional<Frame> XhandClient::awaitReply(std::uint8_t command) {
   parser_.expire();
   stats_.parser = parser_.stats();
   ++stats_.timeouts;
-  ++stats_.consecutive_timeouts;
+  // Only silence suggests the hand is gone; a garbled reply proves it is there.
+  stats_.consecutive_timeouts = heard ? 0 : stats_.consecutive_timeouts + 1;
   return std::nullopt;
 }
 

@@ -125,7 +125,7 @@ bool validateReading(const HandState& state, const std::vector<JointLimit>& limi
 struct ClientConfig {
   std::uint8_t hand_id = 0;       // 0xFF: broadcast, accept the first hand that answers
   int reply_timeout_ms = 50;      // the vendor's cycle: 20 ms commands, 50 ms reply timeout
-  int dead_after_timeouts = 5;    // consecutive timeouts that count as the device gone
+  int dead_after_timeouts = 5;    // consecutive silent cycles (no byte at all) that count as the device gone
   double backoff_initial = 0.2;   // seconds before the first reconnect try
   double backoff_max = 5.0;
 };

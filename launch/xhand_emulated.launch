@@ -1,0 +1,27 @@
+<!-- The XHAND bridge against the emulated hand on a pseudo-terminal: the hand
+     interface (hand/state, hand/joint_states, hand/command, hand/get_info,
+     hand/estop) with no hardware. For a real hand use xhand.launch's
+     parameters (transport, device) instead of the emulator.
+     roslaunch modex xhand_emulated.launch rviz:=false -->
+<launch>
+  <arg name="rviz" default="true"/>
+  <arg name="link" default="/tmp/modex_xhand_emulated"/>
+  <arg name="rate" default="10"/>
+  <group ns="hand">
+    <param name="robot_description" textfile="$(find modex)/models/xhand/xhand.urdf"/>
+    <node name="xhand_emulator" pkg="modex" type="xhand_emulator_node" output="screen" required="true">
+      <param name="package_root" value="$(find modex)"/>
+      <param name="link" value="$(arg link)"/>
+      <param name="hand_id" value="0"/>
+    </node>
+    <node name="xhand_bridge" pkg="modex" type="xhand_bridge_node" output="screen" required="true">
+      <param name="package_root" value="$(find modex)"/>
+      <param name="transport" value="serial"/>
+      <param name="device" value="$(arg link)"/>
+      <param name="hand_id" value="0"/>
+      <param name="rate" value="$(arg rate)"/>
+    </node>
+    <node name="robot_state_publisher" pkg="robot_state_publisher" type="robot_state_publisher"/>
+  </group>
+  <node if="$(arg rviz)" name="rviz" pkg="rviz" type="rviz" args="-d $(find modex)/config/rviz/hand.rviz"/>
+</launch>
