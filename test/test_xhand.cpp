@@ -729,6 +729,47 @@ TEST(XhandClient, ReconnectsWithBackoffAfterTheDeviceVanishes) {
   EXPECT_EQ(client.stats().connects, 2u);
 }
 
+TEST(XhandClient, AHandThatStopsAnsweringIsDroppedAndRetriedWithGrowingBackoff) {
+  Emulator emu(xhandHand(), 0);
+  FakeClock clock;
+  ClientConfig cfg;
+  cfg.dead_after_timeouts = 3;
+  cfg.backoff_initial = 0.2;
+  cfg.backoff_max = 10.0;
+  auto owned = std::make_unique<TickingTransport>(&emu, &clock);
+  TickingTransport* t = owned.get();
+  XhandClient client(std::move(owned), cfg, clock.clock());
+  ASSERT_TRUE(client.exchange(HandCommand{}).has_value());
+  EXPECT_TRUE(client.stats().connected);
+  EmulatorFaults mute;
+  mute.mute = true;
+  emu.setFaults(mute);
+  for (int i = 0; i < 3; ++i) EXPECT_FALSE(client.exchange(HandCommand{}).has_value());
+  EXPECT_FALSE(client.stats().connected) << "3 silent cycles: the hand is gone";
+  EXPECT_EQ(client.stats().disconnects, 1u);
+  EXPECT_NE(client.stats().last_error.find("no reply from hand 0"), std::string::npos) << client.stats().last_error;
+  // while it stays silent, each reopen is followed by silence and a longer wait
+  std::vector<double> opens;
+  for (int i = 0; i < 400; ++i) {
+    const int before = t->open_attempts;
+    client.exchange(HandCommand{});
+    if (t->open_attempts != before) opens.push_back(clock.t);
+    clock.t += 0.05;
+  }
+  ASSERT_GE(opens.size(), 3u);
+  EXPECT_GT(opens[2] - opens[1], opens[1] - opens[0]);
+  EXPECT_FALSE(client.stats().connected);
+  emu.setFaults(EmulatorFaults{});
+  bool back = false;
+  for (int i = 0; i < 400 && !back; ++i) {
+    back = client.exchange(HandCommand{}).has_value();
+    clock.t += 0.05;
+  }
+  EXPECT_TRUE(back);
+  EXPECT_TRUE(client.stats().connected);
+  EXPECT_EQ(client.stats().connects, 2u) << "connects count opens that a hand answered";
+}
+
 TEST(XhandBridge, ReadingsCarryFingertipsByForwardKinematicsAndCommandsMoveTheHand) {
   Emulator emu(xhandHand(), 0);
   BridgeConfig cfg;

@@ -241,15 +241,20 @@ bool XhandClient::ensureOpen() {
   }
   parser_.reset();
   stats_.consecutive_timeouts = 0;
-  ++stats_.connects;
-  // The version doubles as a check that a hand answers at this id.
-  if (auto v = queryVersion()) {
-    stats_.version = *v;
-  }
-  if (!transport_->isOpen()) return false;
+  fresh_open_ = true;
+  // The version doubles as a check that a hand answers at this id; if none
+  // does, the real-time exchange that follows counts the silence.
+  if (auto v = queryVersion()) stats_.version = *v;
+  return transport_->isOpen();
+}
+
+void XhandClient::answered() {
+  stats_.consecutive_timeouts = 0;
+  ++stats_.replies;
   stats_.connected = true;
-  backoff_ = config_.backoff_initial;
-  return true;
+  backoff_ = config_.backoff_initial;  // only a hand that answers resets the backoff
+  if (fresh_open_) ++stats_.connects;
+  fresh_open_ = false;
 }
 
 void XhandClient::disconnect(const std::string& why) {
@@ -313,8 +318,7 @@ std::optional<std::string> XhandClient::queryVersion() {
     ++stats_.sent;
     auto f = awaitReply(kCmdVersion);
     if (!f) return std::nullopt;
-    stats_.consecutive_timeouts = 0;
-    ++stats_.replies;
+    answered();
     std::string v(f->payload.begin(), f->payload.end());
     for (char& c : v) {
       if (c < 0x20 || c > 0x7E) c = '?';
@@ -341,9 +345,7 @@ std::optional<HandState> XhandClient::exchange(const HandCommand& command) {
       }
       return std::nullopt;
     }
-    stats_.consecutive_timeouts = 0;
-    ++stats_.replies;
-    stats_.connected = true;
+    answered();
     try {
       return decodeState(f->payload);
     } catch (const Error& e) {

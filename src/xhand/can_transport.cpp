@@ -265,15 +265,15 @@ std::size_t CanTransport::read(std::uint8_t* buf, std::size_t cap, int timeout_m
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
   std::vector<std::uint8_t> message;
   while (ready_.empty()) {
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    const long left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now()).count();
     CanFrame f;
-    if (!link_->receive(&f, static_cast<int>(std::max<long>(0, left.count())))) return 0;
-    if (left.count() <= 0 && !reassembler_.push(f, &message)) return 0;  // past the deadline: partial stays
-    if (left.count() <= 0) {
+    if (!link_->receive(&f, static_cast<int>(std::max<long>(0, left)))) return 0;
+    if (reassembler_.push(f, &message)) {
       ready_.insert(ready_.end(), message.begin(), message.end());
-      break;
+    } else if (left <= 0) {
+      return 0;  // past the deadline: a partial message stays for the next read
     }
-    if (reassembler_.push(f, &message)) ready_.insert(ready_.end(), message.begin(), message.end());
   }
   const std::size_t n = std::min(cap, ready_.size());
   std::copy(ready_.begin(), ready_.begin() + static_cast<long>(n), buf);

@@ -131,9 +131,9 @@ struct ClientConfig {
 };
 
 struct LinkStats {
-  bool connected = false;
+  bool connected = false;  // the hand answered since the transport was last opened
   std::uint64_t sent = 0, replies = 0, timeouts = 0, wrong_id = 0, bad_payload = 0;
-  std::uint64_t connects = 0, disconnects = 0, open_failures = 0;
+  std::uint64_t connects = 0, disconnects = 0, open_failures = 0;  // connects: opens that a hand answered
   int consecutive_timeouts = 0;
   double next_attempt = 0;  // clock time of the next reconnect try
   std::string last_error, version;
@@ -156,6 +156,7 @@ class XhandClient {
   bool ensureOpen();
   void disconnect(const std::string& why);
   void drainInput();
+  void answered();
   std::optional<Frame> awaitReply(std::uint8_t command);
 
   std::unique_ptr<Transport> transport_;
@@ -164,6 +165,7 @@ class XhandClient {
   FrameParser parser_;
   LinkStats stats_;
   double backoff_;
+  bool fresh_open_ = false;
   std::vector<std::uint8_t> buf_;
 };
 
