@@ -368,6 +368,10 @@ TEST(XhandParser, FuzzNoCorruptedFrameIsEverAccepted) {
     } else if (k == 2) {  // cut short
       f.resize(1 + pos(rng) % (f.size() - 1));
       ++corrupted;
+    } else if (k == 6 && f.size() > 40) {  // 1..6 bytes lost mid-frame, the next frame glued on
+      const std::size_t at = 7 + pos(rng) % (f.size() - 16);
+      f.erase(f.begin() + static_cast<long>(at), f.begin() + static_cast<long>(at + 1 + pos(rng) % 6));
+      ++corrupted;
     } else if (k == 3) {  // garbage before an intact frame
       std::vector<std::uint8_t> g(1 + static_cast<std::size_t>(u(rng) * 200));
       for (auto& x : g) x = static_cast<std::uint8_t>(u(rng) < 0.2 ? (u(rng) < 0.5 ? 0x55 : 0xAA) : byte(rng));
@@ -382,27 +386,30 @@ TEST(XhandParser, FuzzNoCorruptedFrameIsEverAccepted) {
     }
     stream.insert(stream.end(), f.begin(), f.end());
   }
-  FrameParser p;
-  std::vector<Frame> out;
-  std::uniform_int_distribution<std::size_t> chunk(1, 700);
-  for (std::size_t at = 0; at < stream.size();) {
-    const std::size_t n = std::min(chunk(rng), stream.size() - at);
-    p.feed(stream.data() + at, n, &out);
-    at += n;
+  for (bool chunked : {false, true}) {
+    FrameParser p;
+    std::vector<Frame> out;
+    std::uniform_int_distribution<std::size_t> chunk(1, 700);
+    for (std::size_t at = 0; at < stream.size();) {
+      const std::size_t n = chunked ? std::min(chunk(rng), stream.size() - at) : stream.size();
+      p.feed(stream.data() + at, n, &out);
+      at += n;
+    }
+    p.expire();
+    std::multiset<std::vector<std::uint8_t>> accepted;
+    for (const auto& f : out) {
+      const auto bytes = encodeFrame(f);
+      ASSERT_EQ(intact.count(bytes), 1u) << "a frame that was never sent intact was accepted (chunked " << chunked
+                                         << ")";
+      accepted.insert(bytes);
+    }
+    EXPECT_EQ(accepted, intact) << "every intact frame is recovered (chunked " << chunked << ")";
+    const auto& s = p.stats();
+    EXPECT_GT(s.crc_errors, 0u);
+    EXPECT_GT(s.truncated, 0u);
+    EXPECT_GT(s.garbage_bytes, 0u);
   }
-  p.expire();
-  std::multiset<std::vector<std::uint8_t>> accepted;
-  for (const auto& f : out) {
-    const auto bytes = encodeFrame(f);
-    ASSERT_EQ(intact.count(bytes), 1u) << "a frame that was never sent intact was accepted";
-    accepted.insert(bytes);
-  }
-  EXPECT_EQ(accepted, intact) << "every intact frame is recovered";
-  EXPECT_GT(corrupted, 800);
-  const auto& s = p.stats();
-  EXPECT_GT(s.crc_errors, 0u);
-  EXPECT_GT(s.truncated, 0u);
-  EXPECT_GT(s.garbage_bytes, 0u);
+  EXPECT_GT(corrupted, 1000);
 }
 
 // ---------------------------------------------------------------- CAN

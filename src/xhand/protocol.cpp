@@ -241,16 +241,17 @@ Frame versionRequest(std::uint8_t hand_id) {
 // ---------------------------------------------------------------- parser
 
 namespace {
-// Position of the first plausible header in buf[from, n), or n.
-std::size_t findInnerHeader(const std::vector<std::uint8_t>& buf, std::size_t from, std::size_t n) {
+// Position of the first plausible header starting in [from, to) whose seven
+// header bytes are buffered, or `to`.
+std::size_t findInnerHeader(const std::vector<std::uint8_t>& buf, std::size_t from, std::size_t to) {
   using namespace layout;
-  for (std::size_t p = from; p + kHeaderSize <= n; ++p) {
+  for (std::size_t p = from; p < to && p + kHeaderSize <= buf.size(); ++p) {
     if (buf[p] != kHeader0 || buf[p + 1] != kHeader1) continue;
     if (plausibleHeader(buf[p + kOffSource], buf[p + kOffDest], buf[p + kOffCommand], getU16(&buf[p + kOffLength]))) {
       return p;
     }
   }
-  return n;
+  return to;
 }
 }  // namespace
 
@@ -288,6 +289,8 @@ bool FrameParser::step(std::vector<Frame>* out) {
   const std::size_t total = kOverhead + len;
   // A plausible header inside the span means this frame was cut short and the
   // next one began: never glue the two into one.
+  // (A header may start in the span's last bytes, its rest beyond: a frame
+  // that lost a few bytes mid-way, glued to the start of the next.)
   const std::size_t inner = findInnerHeader(buffer_, 2, std::min(n, total));
   if (inner < std::min(n, total)) {
     ++stats_.truncated;
