@@ -230,6 +230,34 @@ TEST(XhandBridgeNode, GarbageAndCrcFaultsAreCountedAndDoNotCrash) {
   EXPECT_TRUE(waitUntil([] { return watch->value("link", "connected") == "True"; }, 5.0));
 }
 
+TEST(XhandBridgeNode, ErrorWordsAndTemperaturesAreReported) {
+  auto level = [](const std::string& task) {
+    std::lock_guard<std::mutex> l(watch->m);
+    return static_cast<int>(watch->diag[task].level);
+  };
+  ros::param::set("/hand/xhand_emulator/fault/error_joint", 4);
+  EXPECT_TRUE(waitUntil([&] { return level("joints") == diagnostic_msgs::DiagnosticStatus::ERROR; }, 5.0));
+  EXPECT_NE(watch->value("joints", "error_words").find("joint 0x0004"), std::string::npos)
+      << watch->value("joints", "error_words");
+  ros::param::set("/hand/xhand_emulator/fault/error_joint", 0);
+  setFault("temperature", 85.0);
+  EXPECT_TRUE(waitUntil([&] { return level("joints") == diagnostic_msgs::DiagnosticStatus::WARN; }, 5.0));
+  EXPECT_EQ(watch->number("joints", "max_temperature"), 85);
+  setFault("temperature", 35.0);
+  EXPECT_TRUE(waitUntil([&] { return level("joints") == diagnostic_msgs::DiagnosticStatus::OK; }, 5.0));
+}
+
+TEST(XhandBridgeNode, AHandThatStopsAnsweringTimesOutAndIsReconnected) {
+  const double timeouts = watch->number("link", "timeouts");
+  setFault("mute", true);
+  EXPECT_TRUE(waitUntil([] { return watch->value("link", "connected") == "False"; }, 5.0));
+  EXPECT_GE(watch->number("link", "timeouts"), timeouts + 5);
+  EXPECT_NE(watch->value("link", "last_error").find("no reply from hand 3"), std::string::npos)
+      << watch->value("link", "last_error");
+  setFault("mute", false);
+  EXPECT_TRUE(waitUntil([] { return watch->value("link", "connected") == "True"; }, 10.0));
+}
+
 TEST(XhandBridgeNode, UnplugIsReportedAndTheBridgeReconnects) {
   const double connects = watch->number("link", "connects");
   ASSERT_GE(connects, 1);
