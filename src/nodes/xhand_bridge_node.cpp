@@ -9,6 +9,7 @@
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
 #include <std_srvs/SetBool.h>
+#include <tf2_ros/static_transform_broadcaster.h>
 
 #include <chrono>
 
@@ -84,6 +85,8 @@ class XhandBridgeNode {
     services_.push_back(nh.advertiseService("get_info", &XhandBridgeNode::onGetInfo, this));
     services_.push_back(nh.advertiseService("estop", &XhandBridgeNode::onEstop, this));
 
+    publishHandFrame(pnh.param<std::string>("world_frame", "world"));
+
     updater_.setHardwareID("xhand id " + std::to_string(hand_id) + " on " + bridge_->client().transport().describe());
     updater_.add("link", this, &XhandBridgeNode::diagnoseLink);
     updater_.add("joints", this, &XhandBridgeNode::diagnoseJoints);
@@ -129,6 +132,30 @@ class XhandBridgeNode {
                   std::to_string(v));
     }
     return v;
+  }
+
+  // As sim_hand_node does: the hand's root fixed in the world (here at the
+  // origin), and "fingertips_center", the fingertips' mean at the mid-range
+  // pose (the zero action), which the rviz config looks at.
+  void publishHandFrame(const std::string& world_frame) {
+    geometry_msgs::TransformStamped t;
+    t.header.stamp = ros::Time::now();
+    t.header.frame_id = world_frame;
+    t.child_frame_id = description_.hand_frame;
+    t.transform.rotation.w = 1.0;
+    Joints mid{};
+    for (int j = 0; j < kJoints; ++j) mid[j] = 0.5 * (bridge_->model().limits[j].lower + bridge_->model().limits[j].upper);
+    const Eigen::VectorXd tips = bridge_->fingertips(mid);
+    const Eigen::Vector3d mean = Eigen::Map<const Eigen::Matrix3Xd>(tips.data(), 3, tips.size() / 3).rowwise().mean();
+    geometry_msgs::TransformStamped center;
+    center.header = t.header;
+    center.header.frame_id = description_.hand_frame;
+    center.child_frame_id = "fingertips_center";
+    center.transform.translation.x = mean.x();
+    center.transform.translation.y = mean.y();
+    center.transform.translation.z = mean.z();
+    center.transform.rotation.w = 1.0;
+    static_tf_.sendTransform(std::vector<geometry_msgs::TransformStamped>{t, center});
   }
 
   void publish(const BridgeReading& r) {
@@ -264,6 +291,7 @@ class XhandBridgeNode {
   ros::Publisher state_pub_, joint_pub_;
   ros::Subscriber command_sub_;
   std::vector<ros::ServiceServer> services_;
+  tf2_ros::StaticTransformBroadcaster static_tf_;
 };
 
 }  // namespace modex
