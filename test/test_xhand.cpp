@@ -513,6 +513,42 @@ TEST(XhandCan, ClientTalksToTheEmulatorOverTheBus) {
   EXPECT_TRUE(std::isfinite(s->joints[5].position));
 }
 
+TEST(XhandCan, ALateReplyTimesOutAndIsDrainedNotTakenForTheNextOne) {
+  Emulator emu(xhandHand(), 4);
+  auto bus = std::make_shared<InProcessCanBus>();
+  CanTransport device(bus->endpoint(kCanIdToHand + 4), kCanIdToHost + 4);
+  device.open();
+  std::atomic<bool> stop{false};
+  std::thread server([&] {
+    while (!stop) emu.serve(device, 5);
+  });
+  ClientConfig cfg;
+  cfg.hand_id = 4;
+  cfg.reply_timeout_ms = 500;
+  XhandClient client(std::make_unique<CanTransport>(bus->endpoint(kCanIdToHost + 4), kCanIdToHand + 4), cfg,
+                     steadyClock());
+  ASSERT_TRUE(client.exchange(HandCommand{}).has_value());  // connects (version) and one cycle
+  cfg.reply_timeout_ms = 30;
+  XhandClient fast(std::make_unique<CanTransport>(bus->endpoint(kCanIdToHost + 4), kCanIdToHand + 4), cfg,
+                   steadyClock());
+  EmulatorFaults slow;
+  slow.delay_ms = 150;  // every reply comes 5x later than the client waits
+  emu.setFaults(slow);
+  EXPECT_FALSE(fast.exchange(HandCommand{}).has_value()) << "the version reply is late too";
+  EXPECT_FALSE(fast.exchange(HandCommand{}).has_value());
+  EXPECT_GE(fast.stats().timeouts, 2u);
+  emu.setFaults(EmulatorFaults{});
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));  // the late replies have landed by now
+  const auto frames_before = fast.stats().parser.frames;
+  const auto replies_before = fast.stats().replies;
+  EXPECT_TRUE(fast.exchange(HandCommand{}).has_value());
+  stop = true;
+  server.join();
+  EXPECT_EQ(fast.stats().replies, replies_before + 1);
+  // the late version reply and two late state replies were drained before the request, not taken for its reply
+  EXPECT_EQ(fast.stats().parser.frames, frames_before + 3 + 1);
+}
+
 // ---------------------------------------------------------------- bridge logic
 
 TEST(XhandModel, LoadsLimitsFromTheUrdfInWireOrder) {

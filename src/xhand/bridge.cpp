@@ -276,6 +276,7 @@ void XhandClient::drainInput() {
     parser_.feed(buf_.data(), n, &stale);
   }
   parser_.expire();
+  stats_.parser = parser_.stats();
 }
 
 std::optional<Frame> XhandClient::awaitReply(std::uint8_t command) {

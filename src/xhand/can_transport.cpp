@@ -264,16 +264,16 @@ void CanTransport::write(const std::uint8_t* data, std::size_t n) {
 std::size_t CanTransport::read(std::uint8_t* buf, std::size_t cap, int timeout_ms) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
   std::vector<std::uint8_t> message;
+  // Past the deadline, frames already queued are still taken (a zero timeout
+  // drains), but a babbling bus cannot keep us here beyond one message's worth.
+  int overtime = 0;
   while (ready_.empty()) {
     const long left =
         std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now()).count();
+    if (left <= 0 && ++overtime > 600) return 0;
     CanFrame f;
     if (!link_->receive(&f, static_cast<int>(std::max<long>(0, left)))) return 0;
-    if (reassembler_.push(f, &message)) {
-      ready_.insert(ready_.end(), message.begin(), message.end());
-    } else if (left <= 0) {
-      return 0;  // past the deadline: a partial message stays for the next read
-    }
+    if (reassembler_.push(f, &message)) ready_.insert(ready_.end(), message.begin(), message.end());
   }
   const std::size_t n = std::min(cap, ready_.size());
   std::copy(ready_.begin(), ready_.begin() + static_cast<long>(n), buf);
