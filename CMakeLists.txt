@@ -28,7 +28,7 @@ generate_messages(DEPENDENCIES std_msgs geometry_msgs)
 
 catkin_package(
   INCLUDE_DIRS include
-  LIBRARIES modex_core modex_learn modex_plan modex_gesture modex_ros
+  LIBRARIES modex_core modex_learn modex_plan modex_gesture modex_xhand modex_ros
   CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs sensor_msgs geometry_msgs
                  visualization_msgs rosgraph_msgs tf2_ros rosbag diagnostic_msgs diagnostic_updater
                  cv_bridge image_transport)
