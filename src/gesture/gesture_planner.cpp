@@ -36,12 +36,29 @@ GesturePlanner::GesturePlanner(const HandDescription& hand, const plan::ModelSet
   cem_ = std::make_unique<plan::CemOptimizer>(config_.planner);
 }
 
-plan::PlanResult GesturePlanner::plan(const torch::Tensor& state, ScriptCost& cost) {
+namespace {
+// The gesture cost of predictions shifted by the model's last observed error.
+class OffsetCost : public plan::Cost {
+ public:
+  OffsetCost(ScriptCost& cost, torch::Tensor offset) : cost_(cost), offset_(std::move(offset)) {}
+  torch::Tensor evaluate(const torch::Tensor& trajectory, const torch::Tensor& actions) override {
+    return offset_.defined() ? cost_.evaluate(trajectory + offset_, actions) : cost_.evaluate(trajectory, actions);
+  }
+
+ private:
+  ScriptCost& cost_;
+  torch::Tensor offset_;
+};
+}  // namespace
+
+plan::PlanResult GesturePlanner::plan(const torch::Tensor& state, ScriptCost& script, const torch::Tensor& offset) {
   const auto t0 = std::chrono::steady_clock::now();
+  OffsetCost cost(script, offset);
   cem_->resetMemory();
   plan::PlanResult best = cem_->plan(state, *dynamics_, cost, nullptr);
   if (config_.bidirectional && models_.inverse) {
     // the inverse model's action for the best pose CEM found, as the prior of a second CEM
+    // the inverse model is asked for the pose in its own (uncorrected) terms
     const torch::Tensor pose = best.predicted[best.predicted.size(0) - 1];
     const plan::Prior prior =
         plan::inversePrior(*models_.inverse, state, pose, config_.planner.horizon, config_.planner.prior_variance_fallback);
@@ -63,21 +80,24 @@ GestureResult GesturePlanner::realise(plan::HandEnvironment& env, ScriptCost& co
                                       const std::function<void(const plan::PlanResult&)>& on_plan) {
   GestureResult r;
   torch::Tensor state = env.observe();
+  torch::Tensor offset;
   for (int step = 0; step < config_.mpc_steps; ++step) {
     if (stop && stop->load()) {
       r.stopped = true;
       break;
     }
-    const plan::PlanResult p = plan(state, cost);
+    const plan::PlanResult p = plan(state, cost, offset);
     r.step_ms.push_back(p.compute_ms);
     if (on_plan) on_plan(p);
     if (!torch::isfinite(p.actions).all().item<bool>()) throw Error("the gesture plan is not finite; nothing was executed");
     r.action = p.actions[0].clone();
-    r.predicted = p.predicted[p.predicted.size(0) - 1].clone();
+    const torch::Tensor raw = p.predicted[p.predicted.size(0) - 1].clone();
+    r.predicted = offset.defined() ? raw + offset : raw;  // what the corrected model expects
     r.predicted_cost = p.cost;
     env.apply(r.action);
     ++r.steps;
     state = env.observe();
+    if (config_.correct_offset) offset = state - raw;
   }
   r.final_state = state;
   r.final_cost = cost.ofStates(state).item<double>();

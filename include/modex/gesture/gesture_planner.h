@@ -14,7 +14,10 @@ namespace modex::gesture {
 
 struct GestureConfig {
   plan::PlannerConfig planner;  // quasi-static Table 2 values, with more CEM iterations (see defaults)
-  int mpc_steps = 2;            // plan, hold, observe, replan
+  int mpc_steps = 3;            // plan, hold, observe, replan
+  // offset-free MPC: after each step, the model's error on the executed action
+  // (observed - predicted fingertips) is added to the next step's predictions
+  bool correct_offset = true;
   bool bidirectional = true;    // use the inverse model when there is one
   static GestureConfig defaults(const std::string& hand);
 };
@@ -34,7 +37,8 @@ class GesturePlanner {
  public:
   // Needs a quasi-static forward model of this hand; the inverse model is optional.
   GesturePlanner(const HandDescription& hand, const plan::ModelSet& models, const GestureConfig& config);
-  plan::PlanResult plan(const torch::Tensor& state, ScriptCost& cost);
+  // offset [S]: added to every predicted state before the cost sees it (undefined: none)
+  plan::PlanResult plan(const torch::Tensor& state, ScriptCost& cost, const torch::Tensor& offset = {});
   // Throws modex::Error (and executes nothing more) when a plan or the cost is not finite.
   GestureResult realise(plan::HandEnvironment& env, ScriptCost& cost, const std::atomic<bool>* stop = nullptr,
                         const std::function<void(const plan::PlanResult&)>& on_plan = nullptr);
