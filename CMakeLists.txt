@@ -21,7 +21,7 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc)
 find_package(apriltag REQUIRED)
 find_package(CURL REQUIRED)
 
-add_message_files(FILES HandState.msg HandCommand.msg Transition.msg TrainProgress.msg)
+add_message_files(FILES HandState.msg HandCommand.msg Transition.msg TrainProgress.msg ObjectState.msg)
 add_service_files(FILES GetHandInfo.srv ResetHand.srv StepHand.srv SetActuatorFault.srv
   TrainModel.srv FineTuneModel.srv PlanReach.srv Reach.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs)
@@ -73,6 +73,18 @@ add_dependencies(modex_ros ${PROJECT_NAME}_generate_messages_cpp)
 # --- xhand: the real hand's protocol, transports and device emulator (no ROS) ---
 
 # --- vision: AprilTag detection and object pose (no ROS) ---
+find_package(OpenCV REQUIRED COMPONENTS core imgproc calib3d)  # calib3d: undistortion and PnP
+add_library(modex_vision
+  src/vision/config.cpp
+  src/vision/detector.cpp
+  src/vision/tracker.cpp
+  src/vision/render.cpp)
+target_include_directories(modex_vision PUBLIC include ${EIGEN3_INCLUDE_DIR})
+target_link_libraries(modex_vision PUBLIC opencv_core opencv_imgproc opencv_calib3d apriltag::apriltag yaml-cpp)
+target_compile_options(modex_vision PRIVATE -Wall -Wextra)
+# frames per second of the tracker on synthetic images: `rosrun modex tag_bench`
+add_executable(tag_bench src/tools/tag_bench.cpp)
+target_link_libraries(tag_bench modex_vision)
 
 # --- gesture: LLM client, cost-function compiler and checker (libtorch, no ROS) ---
 
@@ -86,6 +98,11 @@ foreach(node sim_hand_node random_driver_node explorer_node transition_markers_n
   add_executable(${node} src/nodes/${node}.cpp)
   target_link_libraries(${node} modex_ros)
 endforeach()
+add_executable(tag_tracker_node src/nodes/tag_tracker_node.cpp)
+target_link_libraries(tag_tracker_node modex_vision ${catkin_LIBRARIES})
+target_include_directories(tag_tracker_node PRIVATE ${catkin_INCLUDE_DIRS})
+add_dependencies(tag_tracker_node ${PROJECT_NAME}_generate_messages_cpp)
+target_compile_definitions(tag_tracker_node PRIVATE MODEX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_executable(trainer_node src/nodes/trainer_node.cpp)
 target_link_libraries(trainer_node modex_ros modex_learn)
 add_executable(planner_node src/nodes/planner_node.cpp)
@@ -108,6 +125,13 @@ if(CATKIN_ENABLE_TESTING)
   # xhand tests
 
   # vision tests
+  catkin_add_gtest(test_vision test/test_vision.cpp)
+  target_link_libraries(test_vision modex_vision gtest_main)
+  target_compile_definitions(test_vision PRIVATE MODEX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_rostest_gtest(test_tag_tracker test/tag_tracker.test test/test_tag_tracker.cpp)
+  target_link_libraries(test_tag_tracker modex_vision ${catkin_LIBRARIES} ${GTEST_LIBRARIES})
+  target_include_directories(test_tag_tracker PRIVATE ${catkin_INCLUDE_DIRS})
+  add_dependencies(test_tag_tracker ${PROJECT_NAME}_generate_messages_cpp tag_tracker_node)
 
   # gesture tests
 

@@ -1,0 +1,430 @@
+// modex_vision: detection, poses, bundles and the object state on synthetic
+// images rendered from the apriltag families' own bit patterns at known poses.
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <cstdio>
+
+#include "modex/core/error.h"
+#include "modex/vision/render.h"
+#include "modex/vision/tracker.h"
+
+using namespace modex::vision;
+
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+
+CameraModel camera640() { return CameraModel::pinhole(640, 480, 600, 600, 319.5, 239.5); }
+
+double rotationError(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
+  return Eigen::AngleAxisd(a.transpose() * b).angle();
+}
+
+double wrap(double a) { return std::atan2(std::sin(a), std::cos(a)); }
+
+TrackerConfig singleTag(int id, double size, const std::string& family = "tag36h11") {
+  TrackerConfig c;
+  c.detector.family = family;
+  c.tags = {{id, size, "tag" + std::to_string(id)}};
+  return c;
+}
+
+const TrackedPose* find(const FrameResult& r, const std::string& name) {
+  for (const auto& p : r.poses) {
+    if (p.name == name) return &p;
+  }
+  return nullptr;
+}
+
+// Expected (u, v) of a camera-frame point by the pinhole model, by hand.
+cv::Point2d expectedUV(const Eigen::Vector3d& p, const CameraModel& c) {
+  return {(c.K(0, 0) * p.x() / p.z() + c.K(0, 2) + 0.5) / c.width, (c.K(1, 1) * p.y() / p.z() + c.K(1, 2) + 0.5) / c.height};
+}
+
+std::string kSource = MODEX_SOURCE_DIR;
+
+}  // namespace
+
+TEST(TagBitmap, MatchesTheFamilysLayout) {
+  const cv::Mat b = tagBitmap("tag36h11", 0);
+  ASSERT_EQ(b.rows, 10);
+  ASSERT_EQ(b.cols, 10);
+  for (int i = 0; i < 10; ++i) {  // white outer ring, black border ring inside it
+    EXPECT_EQ(b.at<uint8_t>(0, i), 255);
+    EXPECT_EQ(b.at<uint8_t>(9, i), 255);
+    EXPECT_EQ(b.at<uint8_t>(i, 0), 255);
+    EXPECT_EQ(b.at<uint8_t>(i, 9), 255);
+  }
+  for (int i = 1; i < 9; ++i) {
+    EXPECT_EQ(b.at<uint8_t>(1, i), 0);
+    EXPECT_EQ(b.at<uint8_t>(8, i), 0);
+  }
+  EXPECT_NE(cv::countNonZero(b != tagBitmap("tag36h11", 1)), 0);  // different ids, different patterns
+  EXPECT_THROW(tagBitmap("tag36h11", 587), modex::Error);          // 587 codes: 0..586
+  EXPECT_THROW(tagBitmap("tag99h9", 0), modex::Error);
+}
+
+// Every family drawn from its own codes decodes to the id it was drawn for.
+TEST(TagBitmap, EveryFamilyDecodesItsOwnRendering) {
+  for (const std::string fam : {"tag36h11", "tag25h9", "tag16h5", "tagStandard41h12", "tagCircle21h7", "tagStandard52h13"}) {
+    DetectorConfig dc;
+    dc.family = fam;
+    dc.decimation = 1.0;
+    dc.max_hamming = 0;  // exact codes only (and a small decode table for the big families)
+    TagDetector det(dc);
+    for (int id : {0, 3, 17}) {
+      RenderedTag t{fam, id, 0.05, facingPose({0.01, -0.005, 0.3}, 0.4)};
+      const cv::Mat im = renderTags(camera640(), {t});
+      const auto found = det.detect(im);
+      ASSERT_EQ(found.size(), 1u) << fam << " id " << id;
+      EXPECT_EQ(found[0].id, id) << fam;
+      EXPECT_EQ(found[0].hamming, 0) << fam;
+    }
+  }
+}
+
+// The library's corner order, which the pose code relies on.
+TEST(TagDetector, CornersAreBottomLeftBottomRightTopRightTopLeft) {
+  const cv::Mat im = renderTags(camera640(), {{"tag36h11", 5, 0.06, facingPose({0, 0, 0.4}, 0.0)}});
+  TagDetector det(DetectorConfig{});
+  const auto found = det.detect(im);
+  ASSERT_EQ(found.size(), 1u);
+  const auto& c = found[0].corners;
+  // image y is down: bottom-left has small x, large y
+  EXPECT_LT(c[0].x, 319.5);
+  EXPECT_GT(c[0].y, 239.5);
+  EXPECT_GT(c[1].x, 319.5);
+  EXPECT_GT(c[1].y, 239.5);
+  EXPECT_GT(c[2].x, 319.5);
+  EXPECT_LT(c[2].y, 239.5);
+  EXPECT_LT(c[3].x, 319.5);
+  EXPECT_LT(c[3].y, 239.5);
+  // 0.06 m at 0.4 m with f = 600: 90 px across
+  EXPECT_NEAR(c[1].x - c[0].x, 90.0, 1.0);
+}
+
+TEST(TagDetector, RejectsWhatItCannotRead) {
+  DetectorConfig dc;
+  dc.family = "tag37h11";
+  try {
+    TagDetector det(dc);
+    FAIL() << "unknown family accepted";
+  } catch (const modex::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("tag37h11"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("tag36h11"), std::string::npos);  // lists what is known
+  }
+  TagDetector det(DetectorConfig{});
+  EXPECT_THROW(det.detect(cv::Mat()), modex::Error);
+  EXPECT_THROW(det.detect(cv::Mat(480, 640, CV_8UC3, cv::Scalar(0, 0, 0))), modex::Error);
+  EXPECT_THROW(det.detect(cv::Mat(480, 640, CV_16UC1, cv::Scalar(0))), modex::Error);
+  EXPECT_TRUE(det.detect(cv::Mat(480, 640, CV_8UC1, cv::Scalar(128))).empty());
+}
+
+// Known poses, with noise and blur: id, position, rotation and the state.
+struct PoseCase {
+  Eigen::Vector3d p;
+  double yaw, tilt_x, tilt_y, noise, blur, decimation;
+};
+
+TEST(TagTracker, PoseAndStateAtKnownPoses) {
+  const std::vector<PoseCase> cases = {
+      {{0.0, 0.0, 0.35}, 0.0, 0.0, 0.0, 2, 0.0, 2},
+      {{0.05, -0.03, 0.40}, 30 * kDeg, 0.0, 0.0, 4, 0.8, 2},
+      {{-0.08, 0.05, 0.45}, -75 * kDeg, 25 * kDeg, 0.0, 4, 0.8, 2},
+      {{0.02, 0.06, 0.30}, 120 * kDeg, 0.0, -35 * kDeg, 4, 0.8, 2},
+      {{-0.04, -0.05, 0.50}, 170 * kDeg, 20 * kDeg, 0.0, 6, 1.0, 1},
+      {{0.10, 0.02, 0.60}, -150 * kDeg, -40 * kDeg, 0.0, 4, 0.8, 1},
+  };
+  const CameraModel cam = camera640();
+  double max_pos = 0, max_rot = 0, max_uv = 0, max_yaw = 0, max_depth = 0;
+  for (size_t i = 0; i < cases.size(); ++i) {
+    const auto& k = cases[i];
+    TrackerConfig cfg = singleTag(11, 0.04);
+    cfg.detector.decimation = k.decimation;
+    TagTracker tracker(cfg);
+    const Eigen::Isometry3d truth = facingPose(k.p, k.yaw, k.tilt_x, k.tilt_y);
+    RenderOptions ro;
+    ro.noise_sigma = k.noise;
+    ro.blur_sigma = k.blur;
+    ro.seed = 100 + i;
+    const auto r = tracker.process(renderTags(cam, {{"tag36h11", 11, 0.04, truth}}, ro), cam);
+    ASSERT_EQ(r.detections.size(), 1u) << "case " << i;
+    EXPECT_EQ(r.detections[0].id, 11);
+    const TrackedPose* p = find(r, "tag11");
+    ASSERT_NE(p, nullptr) << "case " << i;
+    const Eigen::Vector3d dp = p->camera_T_object.translation() - truth.translation();
+    // lateral (x, y) and depth (z) separately: depth is the weak direction of a monocular pose
+    const double lateral = dp.head<2>().norm(), depth = std::abs(dp.z());
+    const double rot = rotationError(p->camera_T_object.linear(), truth.linear());
+    const cv::Point2d uv = expectedUV(truth.translation(), cam);
+    const double duv = std::hypot(p->state.u - uv.x, p->state.v - uv.y);
+    const double dyaw = std::abs(wrap(p->state.yaw - stateYaw(truth.linear())));
+    EXPECT_LT(lateral, 0.001) << "case " << i;
+    EXPECT_LT(depth, 0.004) << "case " << i;
+    EXPECT_LT(rot, 2.0 * kDeg) << "case " << i;
+    EXPECT_LT(duv, 0.001) << "case " << i;  // under 0.64 px across the width
+    EXPECT_LT(dyaw, 0.5 * kDeg) << "case " << i;
+    EXPECT_TRUE(p->state.visible);
+    EXPECT_LT(p->reprojection_rms_px, 0.5) << "case " << i;
+    max_pos = std::max(max_pos, lateral);
+    max_depth = std::max(max_depth, depth);
+    max_rot = std::max(max_rot, rot);
+    max_uv = std::max(max_uv, duv);
+    max_yaw = std::max(max_yaw, dyaw);
+  }
+  std::printf("[ accuracy ] single tag, %zu poses: lateral %.2f mm, depth %.2f mm, rotation %.2f deg, uv %.5f, yaw %.3f deg (max)\n",
+              cases.size(), max_pos * 1e3, max_depth * 1e3, max_rot / kDeg, max_uv, max_yaw / kDeg);
+}
+
+// Lens distortion: undistorting the corners is what keeps the pose right.
+TEST(TagTracker, UndistortsCornersWithTheCamerasCoefficients) {
+  CameraModel cam = camera640();
+  cam.D = {-0.30, 0.10, 0.0005, -0.0005, 0.0};  // strong barrel distortion
+  const Eigen::Isometry3d truth = facingPose({0.11, 0.08, 0.35}, 0.6, 0.2);  // off-centre, where distortion bites
+  RenderOptions ro;
+  ro.noise_sigma = 2;
+  const cv::Mat im = renderTags(cam, {{"tag36h11", 3, 0.04, truth}}, ro);
+  TagTracker tracker(singleTag(3, 0.04));
+  const auto r = tracker.process(im, cam);
+  const TrackedPose* p = find(r, "tag3");
+  ASSERT_NE(p, nullptr);
+  const double err = (p->camera_T_object.translation() - truth.translation()).norm();
+  EXPECT_LT(err, 0.004);
+  EXPECT_LT(rotationError(p->camera_T_object.linear(), truth.linear()), 2.5 * kDeg);
+  // u, v are where the centre appears in the raw (distorted) image
+  const cv::Point2d uv = normalisedImagePosition(truth.translation(), cam);
+  EXPECT_NEAR(p->state.u, uv.x, 0.002);
+  EXPECT_NEAR(p->state.v, uv.y, 0.002);
+  EXPECT_GT(std::abs(uv.x - expectedUV(truth.translation(), cam).x), 0.005);  // distortion moved it
+  // the same image read as if the lens were ideal: clearly worse
+  TagTracker naive(singleTag(3, 0.04));
+  const auto rn = naive.process(im, camera640());
+  const TrackedPose* pn = find(rn, "tag3");
+  ASSERT_NE(pn, nullptr);
+  EXPECT_GT((pn->camera_T_object.translation() - truth.translation()).norm(), 3 * err);
+  std::printf("[ accuracy ] distorted lens: %.2f mm undistorted, %.2f mm if distortion were ignored\n", err * 1e3,
+              (pn->camera_T_object.translation() - truth.translation()).norm() * 1e3);
+}
+
+// A cube with tags on five faces: one pose from all visible corners.
+TrackerConfig cubeConfig(double edge, double tag) {
+  TrackerConfig c;
+  BundleSpec b;
+  b.name = "cube";
+  const double h = edge / 2;
+  // object frame at the cube's centre; each face's tag z along the outward normal
+  auto face = [&](int id, const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
+    BundleTagSpec s;
+    s.id = id;
+    s.size = tag;
+    s.object_T_tag.linear() = R;
+    s.object_T_tag.translation() = t;
+    b.tags.push_back(s);
+  };
+  using AA = Eigen::AngleAxisd;
+  const Eigen::Vector3d X = Eigen::Vector3d::UnitX(), Y = Eigen::Vector3d::UnitY(), Z = Eigen::Vector3d::UnitZ();
+  face(0, Eigen::Matrix3d::Identity(), {0, 0, h});                         // top (+z)
+  face(1, AA(M_PI / 2, X).toRotationMatrix(), {0, -h, 0});                 // -y face
+  face(2, (AA(M_PI / 2, Z) * AA(M_PI / 2, X)).toRotationMatrix(), {h, 0, 0});   // +x face
+  face(3, (AA(M_PI, Z) * AA(M_PI / 2, X)).toRotationMatrix(), {0, h, 0});       // +y face
+  face(4, (AA(-M_PI / 2, Z) * AA(M_PI / 2, X)).toRotationMatrix(), {-h, 0, 0}); // -x face
+  c.bundles = {b};
+  return c;
+}
+
+std::vector<RenderedTag> renderCube(const TrackerConfig& c, const Eigen::Isometry3d& camera_T_object) {
+  std::vector<RenderedTag> v;
+  for (const auto& t : c.bundles[0].tags) v.push_back({"tag36h11", t.id, t.size, camera_T_object * t.object_T_tag});
+  return v;
+}
+
+TEST(TagTracker, BundlePoseFromSeveralTags) {
+  const TrackerConfig cfg = cubeConfig(0.05, 0.04);
+  const CameraModel cam = camera640();
+  // seen from above and to the side: top and two side faces visible
+  Eigen::Isometry3d truth = facingPose({0.02, 0.01, 0.40}, 25 * kDeg, -35 * kDeg, 30 * kDeg);
+  RenderOptions ro;
+  ro.noise_sigma = 4;
+  ro.blur_sigma = 0.8;
+  const cv::Mat im = renderTags(cam, renderCube(cfg, truth), ro);
+  TagTracker tracker(cfg);
+  const auto r = tracker.process(im, cam);
+  const TrackedPose* p = find(r, "cube");
+  ASSERT_NE(p, nullptr);
+  EXPECT_TRUE(p->bundle);
+  EXPECT_GE(p->tag_ids.size(), 3u);
+  const double pos = (p->camera_T_object.translation() - truth.translation()).norm();
+  const double rot = rotationError(p->camera_T_object.linear(), truth.linear());
+  EXPECT_LT(pos, 0.002);
+  EXPECT_LT(rot, 1.0 * kDeg);
+  EXPECT_LT(p->reprojection_rms_px, 0.6);
+  const cv::Point2d uv = expectedUV(truth.translation(), cam);  // the cube's centre, hidden inside it
+  EXPECT_NEAR(p->state.u, uv.x, 0.002);
+  EXPECT_NEAR(p->state.v, uv.y, 0.002);
+  EXPECT_NEAR(wrap(p->state.yaw - stateYaw(truth.linear())), 0.0, 0.5 * kDeg);
+  std::printf("[ accuracy ] cube bundle (%zu tags seen): position %.2f mm, rotation %.2f deg\n", p->tag_ids.size(), pos * 1e3,
+              rot / kDeg);
+
+  // one face only (others turned away): still a pose, from that tag alone
+  const Eigen::Isometry3d top_only = facingPose({0.0, 0.0, 0.40}, -40 * kDeg);
+  const auto r1 = tracker.process(renderTags(cam, renderCube(cfg, top_only), ro), cam);
+  const TrackedPose* p1 = find(r1, "cube");
+  ASSERT_NE(p1, nullptr);
+  EXPECT_EQ(p1->tag_ids, std::vector<int>{0});
+  EXPECT_LT((p1->camera_T_object.translation() - top_only.translation()).norm(), 0.004);
+  EXPECT_NEAR(wrap(p1->state.yaw + 40 * kDeg), 0.0, 0.5 * kDeg);
+}
+
+TEST(TagTracker, UnknownIdsAreCountedAndIgnored) {
+  const CameraModel cam = camera640();
+  TagTracker tracker(singleTag(0, 0.04));
+  const cv::Mat im = renderTags(cam, {{"tag36h11", 0, 0.04, facingPose({-0.05, 0, 0.4}, 0.2)},
+                                      {"tag36h11", 7, 0.04, facingPose({0.06, 0, 0.4}, -0.3)}});
+  for (int frame = 1; frame <= 2; ++frame) {
+    const auto r = tracker.process(im, cam);
+    EXPECT_EQ(r.detections.size(), 2u);
+    ASSERT_EQ(r.poses.size(), 1u);
+    EXPECT_EQ(r.poses[0].name, "tag0");
+    EXPECT_EQ(r.unknown_ids, std::vector<int>{7});
+    EXPECT_EQ(tracker.unknownTotal(), static_cast<uint64_t>(frame));
+    EXPECT_EQ(tracker.unknownCounts().at(7), static_cast<uint64_t>(frame));
+  }
+  // nothing configured is visible: no pose, no error
+  TagTracker other(singleTag(9, 0.04));
+  const auto r = other.process(im, cam);
+  EXPECT_TRUE(r.poses.empty());
+  EXPECT_EQ(r.unknown_ids.size(), 2u);
+}
+
+TEST(TagTracker, RefusesWrongImagesAndCameras) {
+  TagTracker tracker(singleTag(0, 0.04));
+  const CameraModel cam = camera640();
+  auto message = [&](const cv::Mat& im, const CameraModel& c) -> std::string {
+    try {
+      tracker.process(im, c);
+    } catch (const modex::Error& e) {
+      return e.what();
+    }
+    return "";
+  };
+  EXPECT_NE(message(cv::Mat(480, 640, CV_8UC3), cam).find("CV_8UC1"), std::string::npos);
+  EXPECT_NE(message(cv::Mat(), cam).find("empty"), std::string::npos);
+  const std::string size = message(cv::Mat(720, 1280, CV_8UC1, cv::Scalar(0)), cam);
+  EXPECT_NE(size.find("1280x720"), std::string::npos) << size;
+  EXPECT_NE(size.find("640x480"), std::string::npos) << size;
+  CameraModel zero = cam;
+  zero.K = cv::Matx33d::zeros();
+  zero.K(2, 2) = 1;
+  EXPECT_NE(message(cv::Mat(480, 640, CV_8UC1, cv::Scalar(0)), zero).find("fx"), std::string::npos);
+  CameraModel bad_d = cam;
+  bad_d.D = {0.1, 0.2, 0.3};
+  EXPECT_NE(message(cv::Mat(480, 640, CV_8UC1, cv::Scalar(0)), bad_d).find("distortion"), std::string::npos);
+  // unknown size (0 x 0, as some drivers send) is taken from the image
+  CameraModel unsized = cam;
+  unsized.width = unsized.height = 0;
+  const cv::Mat im = renderTags(cam, {{"tag36h11", 0, 0.04, facingPose({0.03, 0.02, 0.4}, 0.1)}});
+  const auto r = tracker.process(im, unsized);
+  ASSERT_EQ(r.poses.size(), 1u);
+  EXPECT_NEAR(r.poses[0].state.u, expectedUV({0.03, 0.02, 0.4}, cam).x, 0.002);
+}
+
+TEST(Encodings, ConvertsTheSupportedOnesAndNamesTheOthers) {
+  cv::Mat bgr(4, 4, CV_8UC3, cv::Scalar(10, 100, 200));  // B, G, R
+  const cv::Mat g_bgr = toGrey(bgr, "bgr8"), g_rgb = toGrey(bgr, "rgb8");
+  ASSERT_EQ(g_bgr.type(), CV_8UC1);
+  EXPECT_NEAR(g_bgr.at<uint8_t>(0, 0), 0.114 * 10 + 0.587 * 100 + 0.299 * 200, 1.0);
+  EXPECT_NEAR(g_rgb.at<uint8_t>(0, 0), 0.299 * 10 + 0.587 * 100 + 0.114 * 200, 1.0);
+  cv::Mat bgra(4, 4, CV_8UC4, cv::Scalar(10, 100, 200, 255));
+  EXPECT_EQ(toGrey(bgra, "bgra8").at<uint8_t>(1, 1), g_bgr.at<uint8_t>(0, 0));
+  EXPECT_EQ(toGrey(bgra, "rgba8").at<uint8_t>(1, 1), g_rgb.at<uint8_t>(0, 0));
+  cv::Mat m16(4, 4, CV_16UC1, cv::Scalar(40000));
+  EXPECT_EQ(toGrey(m16, "mono16").at<uint8_t>(2, 2), 156);  // 40000 / 256
+  cv::Mat m8(4, 4, CV_8UC1, cv::Scalar(77));
+  EXPECT_EQ(toGrey(m8, "mono8").at<uint8_t>(3, 3), 77);
+  auto message = [](const cv::Mat& im, const std::string& enc) -> std::string {
+    try {
+      toGrey(im, enc);
+    } catch (const modex::Error& e) {
+      return e.what();
+    }
+    return "";
+  };
+  EXPECT_NE(message(cv::Mat(4, 4, CV_8UC2), "yuv422").find("'yuv422' is not supported"), std::string::npos);
+  EXPECT_NE(message(cv::Mat(4, 4, CV_32FC1), "32FC1").find("32FC1"), std::string::npos);
+  EXPECT_NE(message(m8, "bgr8").find("3-channel"), std::string::npos);  // data does not match its label
+  EXPECT_NE(message(cv::Mat(), "mono8").find("empty"), std::string::npos);
+}
+
+TEST(State, YawIsTheTwistAboutTheObjectsZ) {
+  for (double yaw : {-170.0, -90.0, -10.0, 0.0, 45.0, 179.0}) {
+    for (double tilt : {0.0, 30.0, -50.0}) {
+      // tilting about the object's own x (or y) leaves the twist about z alone
+      EXPECT_NEAR(wrap(stateYaw(facingPose({0, 0, 1}, yaw * kDeg, tilt * kDeg).linear()) - yaw * kDeg), 0, 1e-9);
+      EXPECT_NEAR(wrap(stateYaw(facingPose({0, 0, 1}, yaw * kDeg, 0, tilt * kDeg).linear()) - yaw * kDeg), 0, 1e-9);
+    }
+  }
+  // facing the camera upright: x along +u, y up in the image, z towards the camera
+  const Eigen::Matrix3d upright = Eigen::Vector3d(1, -1, -1).asDiagonal();
+  EXPECT_NEAR(stateYaw(upright), 0.0, 1e-12);
+  // turned counter-clockwise in the image by 90 degrees: x points up the image (-y of the camera)
+  Eigen::Matrix3d ccw;
+  ccw.col(0) = Eigen::Vector3d(0, -1, 0);
+  ccw.col(2) = Eigen::Vector3d(0, 0, -1);
+  ccw.col(1) = ccw.col(2).cross(ccw.col(0));
+  EXPECT_NEAR(stateYaw(ccw), M_PI / 2, 1e-12);
+  const CameraModel cam = camera640();
+  const cv::Point2d c = normalisedImagePosition({0, 0, 1}, cam);
+  EXPECT_NEAR(c.x, 0.5, 1e-12);  // the principal point (319.5, 239.5) is the image's centre
+  EXPECT_NEAR(c.y, 0.5, 1e-12);
+}
+
+TEST(Config, LoadsTheExampleObjects) {
+  const TrackerConfig c = loadTrackerConfig(kSource + "/config/tags/objects.yaml");
+  EXPECT_EQ(c.detector.family, "tag36h11");
+  TagTracker t(c);
+  const auto names = t.names();
+  for (const std::string n : {"cube", "cylinder", "orange"}) {
+    EXPECT_NE(std::find(names.begin(), names.end(), n), names.end()) << n;
+  }
+  for (const auto& b : c.bundles) EXPECT_FALSE(b.tags.empty());
+}
+
+TEST(Config, NamesWhatIsWrong) {
+  auto message = [](const std::string& yaml) -> std::string {
+    try {
+      parseTrackerConfig(yaml);
+    } catch (const modex::Error& e) {
+      return e.what();
+    }
+    return "";
+  };
+  const std::string tag = "tags: [{id: 1, size: 0.03, name: a}]\n";
+  EXPECT_EQ(message(tag), "");
+  EXPECT_NE(message("family: tag99\n" + tag).find("tag99"), std::string::npos);
+  EXPECT_NE(message("decimation: 0.5\n" + tag).find("decimation"), std::string::npos);
+  EXPECT_NE(message("threads: two\n" + tag).find("threads"), std::string::npos);
+  EXPECT_NE(message("tags: [{id: 1, size: -0.03, name: a}]").find("tags[0].size"), std::string::npos);
+  EXPECT_NE(message("tags: [{id: 600, size: 0.03, name: a}]").find("tags[0].id"), std::string::npos);
+  EXPECT_NE(message("tags: [{id: 1, size: 0.03}]").find("tags[0]"), std::string::npos);
+  EXPECT_NE(message("tags: [{id: 1, size: 0.03, name: a}, {id: 2, size: 0.03, name: a}]").find("used twice"),
+            std::string::npos);
+  EXPECT_NE(message("tags: [{id: 1, size: 0.03, name: a}]\nbundles: [{name: b, tags: [{id: 1, size: 0.05}]}]")
+                .find("one printed tag has one size"),
+            std::string::npos);
+  EXPECT_NE(message("bundles: [{name: b, tags: [{id: 1, size: 0.05, position: [0, 0]}]}]").find("bundles[0].tags[0].position"),
+            std::string::npos);
+  EXPECT_NE(message("bundles: [{name: b, tags: []}]").find("at least one tag"), std::string::npos);
+  EXPECT_NE(message("familly: tag36h11\n" + tag).find("familly"), std::string::npos);
+  EXPECT_NE(message("family: [").find("YAML"), std::string::npos);
+  EXPECT_NE(message("family: tag36h11\n").find("nothing to track"), std::string::npos);
+  EXPECT_NE(message("tags: [{id: 1, size: 0.03, name: 'my tag'}]").find("not a valid name"), std::string::npos);
+  // a bundle tag's pose: position and rpy (fixed axes, as URDF)
+  const auto c = parseTrackerConfig("bundles: [{name: b, tags: [{id: 1, size: 0.05, position: [0.1, 0, 0], rpy: [0, 0, 1.5707963267948966]}]}]");
+  const auto& T = c.bundles[0].tags[0].object_T_tag;
+  EXPECT_NEAR(T.translation().x(), 0.1, 1e-12);
+  EXPECT_NEAR((T.linear() * Eigen::Vector3d::UnitX() - Eigen::Vector3d::UnitY()).norm(), 0, 1e-12);
+  EXPECT_THROW(loadTrackerConfig("/nonexistent/tags.yaml"), modex::Error);
+}
