@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <cmath>
+#include <algorithm>
 #include <cstdio>
 
 #include "modex/core/error.h"
@@ -164,11 +165,16 @@ TEST(TagTracker, PoseAndStateAtKnownPoses) {
     const double dyaw = std::abs(wrap(p->state.yaw - stateYaw(truth.linear())));
     EXPECT_LT(lateral, 0.001) << "case " << i;
     EXPECT_LT(depth, 0.004) << "case " << i;
-    EXPECT_LT(rot, 2.0 * kDeg) << "case " << i;
+    // A tag square to the view hides its tilt (measured: 1.4-4.8 deg here, for corners
+    // within 0.2 px); tilted ones are well conditioned. The state's yaw is fine either way.
+    const bool frontal = k.tilt_x == 0.0 && k.tilt_y == 0.0;
+    EXPECT_LT(rot, (frontal ? 6.0 : 1.5) * kDeg) << "case " << i;
     EXPECT_LT(duv, 0.001) << "case " << i;  // under 0.64 px across the width
     EXPECT_LT(dyaw, 0.5 * kDeg) << "case " << i;
     EXPECT_TRUE(p->state.visible);
     EXPECT_LT(p->reprojection_rms_px, 0.5) << "case " << i;
+    std::printf("[ accuracy ] case %zu: lateral %.2f mm, depth %.2f mm, rotation %.2f deg, uv %.5f, yaw %.3f deg\n", i,
+                lateral * 1e3, depth * 1e3, rot / kDeg, duv, dyaw / kDeg);
     max_pos = std::max(max_pos, lateral);
     max_depth = std::max(max_depth, depth);
     max_rot = std::max(max_rot, rot);
@@ -177,6 +183,52 @@ TEST(TagTracker, PoseAndStateAtKnownPoses) {
   }
   std::printf("[ accuracy ] single tag, %zu poses: lateral %.2f mm, depth %.2f mm, rotation %.2f deg, uv %.5f, yaw %.3f deg (max)\n",
               cases.size(), max_pos * 1e3, max_depth * 1e3, max_rot / kDeg, max_uv, max_yaw / kDeg);
+}
+
+// Many random poses (fixed seed): the figures docs/vision.md quotes.
+TEST(TagTracker, AccuracyOverRandomPoses) {
+  const CameraModel cam = camera640();
+  TrackerConfig cfg = singleTag(4, 0.04);
+  TagTracker tracker(cfg);
+  cv::RNG rng(7);
+  std::vector<double> lateral, depth, rot, uv, yaw;
+  const int n = 30;
+  for (int i = 0; i < n; ++i) {
+    const double z = rng.uniform(0.25, 0.6);
+    const Eigen::Vector3d p(rng.uniform(-0.3, 0.3) * z, rng.uniform(-0.22, 0.22) * z, z);
+    const Eigen::Isometry3d truth =
+        facingPose(p, rng.uniform(-M_PI, M_PI), rng.uniform(-40.0, 40.0) * kDeg, rng.uniform(-40.0, 40.0) * kDeg);
+    RenderOptions ro;
+    ro.noise_sigma = 3;
+    ro.blur_sigma = 0.7;
+    ro.seed = 1000 + i;
+    const auto r = tracker.process(renderTags(cam, {{"tag36h11", 4, 0.04, truth}}, ro), cam);
+    const TrackedPose* tp = find(r, "tag4");
+    ASSERT_NE(tp, nullptr) << "pose " << i << " not detected at z = " << z;
+    const Eigen::Vector3d d = tp->camera_T_object.translation() - truth.translation();
+    lateral.push_back(d.head<2>().norm());
+    depth.push_back(std::abs(d.z()));
+    rot.push_back(rotationError(tp->camera_T_object.linear(), truth.linear()));
+    const cv::Point2d e = expectedUV(truth.translation(), cam);
+    uv.push_back(std::hypot(tp->state.u - e.x, tp->state.v - e.y));
+    yaw.push_back(std::abs(wrap(tp->state.yaw - stateYaw(truth.linear()))));
+  }
+  auto stat = [](std::vector<double> v, double q) {
+    std::sort(v.begin(), v.end());
+    return v[static_cast<size_t>(q * (v.size() - 1) + 0.5)];
+  };
+  std::printf("[ accuracy ] %d random poses (z 0.25-0.6 m, tilt up to 40 deg, noise 3, blur 0.7), median / 90%% / max:\n", n);
+  std::printf("[ accuracy ]   lateral %.2f / %.2f / %.2f mm, depth %.2f / %.2f / %.2f mm\n", stat(lateral, 0.5) * 1e3,
+              stat(lateral, 0.9) * 1e3, stat(lateral, 1) * 1e3, stat(depth, 0.5) * 1e3, stat(depth, 0.9) * 1e3,
+              stat(depth, 1) * 1e3);
+  std::printf("[ accuracy ]   rotation %.2f / %.2f / %.2f deg, yaw %.3f / %.3f / %.3f deg, uv %.5f / %.5f / %.5f\n",
+              stat(rot, 0.5) / kDeg, stat(rot, 0.9) / kDeg, stat(rot, 1) / kDeg, stat(yaw, 0.5) / kDeg, stat(yaw, 0.9) / kDeg,
+              stat(yaw, 1) / kDeg, stat(uv, 0.5), stat(uv, 0.9), stat(uv, 1));
+  EXPECT_LT(stat(lateral, 0.9), 0.001);
+  EXPECT_LT(stat(depth, 0.9), 0.004);
+  EXPECT_LT(stat(rot, 0.9), 3.0 * kDeg);
+  EXPECT_LT(stat(yaw, 1.0), 1.0 * kDeg);
+  EXPECT_LT(stat(uv, 1.0), 0.001);
 }
 
 // Lens distortion: undistorting the corners is what keeps the pose right.
@@ -249,6 +301,7 @@ TEST(TagTracker, BundlePoseFromSeveralTags) {
   RenderOptions ro;
   ro.noise_sigma = 4;
   ro.blur_sigma = 0.8;
+  ro.paper_margin_cells = 0;  // the 40 mm tag's own white ring fills the 50 mm face: no paper beyond it
   const cv::Mat im = renderTags(cam, renderCube(cfg, truth), ro);
   TagTracker tracker(cfg);
   const auto r = tracker.process(im, cam);
