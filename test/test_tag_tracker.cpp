@@ -181,6 +181,27 @@ TEST_F(TrackerIO, PosesTfAndStateOfTheSceneArrive) {
   EXPECT_NE(diag_["unknown tag ids"].find("99"), std::string::npos) << diag_["unknown tag ids"];
 }
 
+TEST_F(TrackerIO, DebugImageShowsTheDetections) {
+  sensor_msgs::Image debug;
+  int count = 0;
+  ros::Subscriber sub = nh_.subscribe<sensor_msgs::Image>("/tag_tracker/debug_image", 2, [&](const sensor_msgs::Image::ConstPtr& m) {
+    debug = *m;
+    ++count;
+  });
+  const cv::Mat im = sceneImage();
+  ASSERT_TRUE(publishUntil([&] { return mono(im); }, [&] { return count > 0; })) << "no debug image while subscribed";
+  EXPECT_EQ(debug.encoding, "bgr8");
+  EXPECT_EQ(debug.width, 640u);
+  EXPECT_EQ(debug.height, 480u);
+  const cv::Mat bgr = cv_bridge::toCvCopy(debug, "bgr8")->image;
+  // known tags are outlined in green, the unknown one in red: neither colour is in a grey scene
+  cv::Mat green, red;
+  cv::inRange(bgr, cv::Scalar(0, 180, 0), cv::Scalar(80, 255, 80), green);
+  cv::inRange(bgr, cv::Scalar(0, 0, 200), cv::Scalar(60, 60, 255), red);
+  EXPECT_GT(cv::countNonZero(green), 100);
+  EXPECT_GT(cv::countNonZero(red), 50);
+}
+
 TEST_F(TrackerIO, ColourImagesWork) {
   cv::Mat bgr;
   cv::cvtColor(sceneImage(), bgr, cv::COLOR_GRAY2BGR);
