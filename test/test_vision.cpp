@@ -443,6 +443,18 @@ TEST(Config, LoadsTheExampleObjects) {
     EXPECT_NE(std::find(names.begin(), names.end(), n), names.end()) << n;
   }
   for (const auto& b : c.bundles) EXPECT_FALSE(b.tags.empty());
+  // the example cube is the cube the bundle test renders (faces placed the same way)
+  const TrackerConfig ref = cubeConfig(0.05, 0.04);
+  const BundleSpec* cube = nullptr;
+  for (const auto& b : c.bundles) {
+    if (b.name == "cube") cube = &b;
+  }
+  ASSERT_NE(cube, nullptr);
+  ASSERT_EQ(cube->tags.size(), ref.bundles[0].tags.size());
+  for (size_t i = 0; i < cube->tags.size(); ++i) {
+    EXPECT_EQ(cube->tags[i].id, ref.bundles[0].tags[i].id);
+    EXPECT_LT((cube->tags[i].object_T_tag.matrix() - ref.bundles[0].tags[i].object_T_tag.matrix()).norm(), 1e-6) << i;
+  }
 }
 
 TEST(Config, NamesWhatIsWrong) {
