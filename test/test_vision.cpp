@@ -107,6 +107,38 @@ TEST(TagDetector, CornersAreBottomLeftBottomRightTopRightTopLeft) {
   EXPECT_NEAR(c[1].x - c[0].x, 90.0, 1.0);
 }
 
+TEST(TagDetector, ThreadsAndDecimationFindTheSameTags) {
+  const CameraModel cam = camera640();
+  RenderOptions ro;
+  ro.noise_sigma = 3;
+  const cv::Mat im = renderTags(cam, {{"tag36h11", 1, 0.04, facingPose({-0.05, 0.0, 0.4}, 0.5, 0.3)},
+                                      {"tag36h11", 2, 0.04, facingPose({0.06, 0.02, 0.45}, -1.0, 0.0, 0.4)}},
+                                ro);
+  auto run = [&](int threads, double decimation) {
+    DetectorConfig dc;
+    dc.threads = threads;
+    dc.decimation = decimation;
+    TagDetector det(dc);
+    auto d = det.detect(im);
+    std::sort(d.begin(), d.end(), [](const Detection& a, const Detection& b) { return a.id < b.id; });
+    return d;
+  };
+  const auto one = run(1, 2.0), two = run(2, 2.0), full = run(1, 1.0);
+  ASSERT_EQ(one.size(), 2u);
+  ASSERT_EQ(two.size(), 2u);
+  ASSERT_EQ(full.size(), 2u);
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_EQ(one[i].id, i + 1);
+    EXPECT_EQ(two[i].id, i + 1);
+    EXPECT_EQ(full[i].id, i + 1);
+    for (int k = 0; k < 4; ++k) {
+      EXPECT_NEAR(one[i].corners[k].x, two[i].corners[k].x, 1e-9);  // threads split the work, not the result
+      EXPECT_NEAR(one[i].corners[k].x, full[i].corners[k].x, 0.3);  // refined edges: decimation costs little
+      EXPECT_NEAR(one[i].corners[k].y, full[i].corners[k].y, 0.3);
+    }
+  }
+}
+
 TEST(TagDetector, RejectsWhatItCannotRead) {
   DetectorConfig dc;
   dc.family = "tag37h11";

@@ -2,7 +2,10 @@
 // All vision is in modex::vision::TagTracker; this node adapts topics to it.
 //
 // Subscribes  image (sensor_msgs/Image, any image_transport), camera_info
-//             (sensor_msgs/CameraInfo; the latest one is used for each image).
+//             (sensor_msgs/CameraInfo; the latest valid one is used for each
+//             image). Two plain subscriptions rather than a CameraSubscriber:
+//             each topic remaps on its own, and a missing CameraInfo is reported
+//             instead of images silently never arriving.
 // Publishes   ~<name>/pose (geometry_msgs/PoseStamped), ~<name>/state
 //             (modex/ObjectState) per configured tag and bundle, tf
 //             camera frame -> <tf_prefix><name>, ~debug_image (only drawn while
@@ -125,12 +128,13 @@ class TagTrackerNode {
     vision::FrameResult r;
     try {
       r = tracker_.process(grey, camera_);
-    } catch (const Error& e) {
+    } catch (const std::exception& e) {  // modex::Error (image vs camera), or OpenCV on a degenerate input
       ++failed_;
       ROS_ERROR_THROTTLE(5.0, "tag_tracker_node: frame skipped: %s [%lu skipped so far]", e.what(), failed_);
       return;
     }
     ++processed_;
+    duplicates_ += r.duplicates;
     if (!r.unknown_ids.empty()) {
       std::string ids;
       for (int id : r.unknown_ids) ids += (ids.empty() ? "" : ", ") + std::to_string(id);
@@ -175,11 +179,15 @@ class TagTrackerNode {
       out.state.publish(out.last);
     }
     if (publish_tf_ && !tfs.empty()) tf_.sendTransform(tfs);
-    if (debug_pub_.getNumSubscribers() > 0) {
-      cv::Mat bgr;
-      cv::cvtColor(grey, bgr, cv::COLOR_GRAY2BGR);
-      vision::drawResult(bgr, r, camera_, config_);
-      debug_pub_.publish(cv_bridge::CvImage(msg->header, sensor_msgs::image_encodings::BGR8, bgr).toImageMsg());
+    if (debug_pub_.getNumSubscribers() > 0) {  // drawing costs: only for a viewer
+      try {
+        cv::Mat bgr;
+        cv::cvtColor(grey, bgr, cv::COLOR_GRAY2BGR);
+        vision::drawResult(bgr, r, camera_, config_);
+        debug_pub_.publish(cv_bridge::CvImage(msg->header, sensor_msgs::image_encodings::BGR8, bgr).toImageMsg());
+      } catch (const std::exception& e) {
+        ROS_WARN_THROTTLE(5.0, "tag_tracker_node: debug image not drawn: %s", e.what());
+      }
     }
     last_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   }
@@ -199,6 +207,7 @@ class TagTrackerNode {
     s.add("CameraInfo refused", bad_info_);
     s.add("frames skipped: tracker error", failed_);
     s.add("unknown tag sightings", static_cast<unsigned long>(tracker_.unknownTotal()));
+    s.add("duplicate tag sightings", duplicates_);
     std::string ids;
     for (const auto& [id, n] : tracker_.unknownCounts()) ids += (ids.empty() ? "" : ", ") + std::to_string(id) + " x" + std::to_string(n);
     s.add("unknown tag ids", ids.empty() ? "none" : ids);
@@ -219,7 +228,7 @@ class TagTrackerNode {
   ros::Timer diag_timer_;
   vision::CameraModel camera_;
   bool camera_valid_ = false;
-  unsigned long images_ = 0, processed_ = 0, bad_encoding_ = 0, no_info_ = 0, bad_info_ = 0, failed_ = 0;
+  unsigned long images_ = 0, processed_ = 0, bad_encoding_ = 0, no_info_ = 0, bad_info_ = 0, failed_ = 0, duplicates_ = 0;
   double last_ms_ = 0.0;
 };
 
