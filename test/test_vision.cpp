@@ -438,7 +438,8 @@ TEST(Encodings, ConvertsTheSupportedOnesAndNamesTheOthers) {
     return "";
   };
   EXPECT_NE(message(cv::Mat(4, 4, CV_8UC2), "yuv422").find("'yuv422' is not supported"), std::string::npos);
-  EXPECT_NE(message(cv::Mat(4, 4, CV_32FC1), "32FC1").find("32FC1"), std::string::npos);
+  EXPECT_NE(message(cv::Mat(4, 4, CV_32FC1), "32FC1").find("depth image"), std::string::npos);
+  EXPECT_NE(message(m16, "16UC1").find("depth image"), std::string::npos);
   EXPECT_NE(message(m8, "bgr8").find("3-channel"), std::string::npos);  // data does not match its label
   EXPECT_NE(message(cv::Mat(), "mono8").find("empty"), std::string::npos);
 }

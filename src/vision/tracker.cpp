@@ -272,7 +272,9 @@ FrameResult TagTracker::process(const cv::Mat& grey, const CameraModel& camera) 
   return result;
 }
 
-std::vector<std::string> supportedEncodings() { return {"mono8", "8UC1", "mono16", "16UC1", "bgr8", "rgb8", "bgra8", "rgba8"}; }
+// 16UC1 and 32FC1 are refused on purpose: drivers use them for depth, and a
+// depth image remapped here by mistake should fail loudly, not track nothing.
+std::vector<std::string> supportedEncodings() { return {"mono8", "8UC1", "mono16", "bgr8", "rgb8", "bgra8", "rgba8"}; }
 
 bool isSupportedEncoding(const std::string& encoding) {
   const auto ok = supportedEncodings();
@@ -289,14 +291,16 @@ cv::Mat toGrey(const cv::Mat& image, const std::string& encoding) {
   if (!isSupportedEncoding(encoding)) {
     std::string list;
     for (const auto& e : supportedEncodings()) list += (list.empty() ? "" : ", ") + e;
-    throw Error("image encoding '" + encoding + "' is not supported (expected one of " + list + ")");
+    const bool depth = encoding == "16UC1" || encoding == "32FC1";
+    throw Error("image encoding '" + encoding + "' is not supported (expected one of " + list + ")" +
+                (depth ? "; this looks like a depth image: remap image to the colour or infrared stream" : ""));
   }
   if (image.empty()) throw Error("image is empty (encoding '" + encoding + "')");
   cv::Mat grey;
   if (encoding == "mono8" || encoding == "8UC1") {
     expect(CV_8UC1, "8-bit single-channel");
     return image;
-  } else if (encoding == "mono16" || encoding == "16UC1") {
+  } else if (encoding == "mono16") {
     expect(CV_16UC1, "16-bit single-channel");
     image.convertTo(grey, CV_8U, 1.0 / 256.0);
   } else if (encoding == "bgr8") {

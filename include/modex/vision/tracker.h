@@ -112,7 +112,7 @@ class TagTracker {
   std::uint64_t unknown_total_ = 0, frames_ = 0;
 };
 
-// Image encodings (sensor_msgs names) the tracker accepts.
+// Image encodings (sensor_msgs names) the tracker accepts (not depth's 16UC1 / 32FC1).
 std::vector<std::string> supportedEncodings();
 bool isSupportedEncoding(const std::string& encoding);
 // Grey CV_8UC1 view or copy of an image in one of supportedEncodings()
