@@ -293,6 +293,20 @@ TEST(TagTracker, UndistortsCornersWithTheCamerasCoefficients) {
               (pn->camera_T_object.translation() - truth.translation()).norm() * 1e3);
 }
 
+// CameraInfo's rational_polynomial model: eight coefficients.
+TEST(TagTracker, RationalPolynomialDistortion) {
+  CameraModel cam = camera640();
+  cam.D = {0.4, -0.2, 0.0003, 0.0002, 0.05, 0.75, -0.1, 0.1};
+  const Eigen::Isometry3d truth = facingPose({-0.1, -0.07, 0.38}, -0.9, 0.0, 0.3);
+  TagTracker tracker(singleTag(8, 0.04));
+  const auto r = tracker.process(renderTags(cam, {{"tag36h11", 8, 0.04, truth}}), cam);
+  const TrackedPose* p = find(r, "tag8");
+  ASSERT_NE(p, nullptr);
+  EXPECT_LT((p->camera_T_object.translation() - truth.translation()).norm(), 0.004);
+  EXPECT_LT(rotationError(p->camera_T_object.linear(), truth.linear()), 2.5 * kDeg);
+  EXPECT_NEAR(wrap(p->state.yaw - stateYaw(truth.linear())), 0.0, 0.5 * kDeg);
+}
+
 // A cube with tags on five faces: one pose from all visible corners.
 TrackerConfig cubeConfig(double edge, double tag) {
   TrackerConfig c;
