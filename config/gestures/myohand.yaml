@@ -44,7 +44,7 @@ gestures:
   - name: scissors
     description: scissors
     origin: project (the paper's generated scissors, for five fingers)
-    check: {touch: [[thumb, ring]], extended: [index, middle]}
+    check: {touch: [[thumb, ring]], extended: [index, middle], curled: [little]}
     source: |
       def gesture_scissors_myohand(fingertip_position):
           '''
@@ -52,12 +52,14 @@ gestures:
           for myohand
           indices: 0-thumb, 1-index finger, 2-middle finger, 3-ring finger, 4-little finger
           '''
-          # loss that forces the tips of thumb, ring finger and little finger to be close together
-          loss1 = (torch.norm(fingertip_position[:,0] - fingertip_position[:,3], dim=-1) + torch.norm(fingertip_position[:,0] - fingertip_position[:,4], dim=-1)) / 2
+          # loss that forces the tips of thumb and ring finger to be close together
+          loss1 = torch.norm(fingertip_position[:,0] - fingertip_position[:,3], dim=-1)
           # loss that forces the index finger and middle finger to be straight
           loss2 = -fingertip_position[:,1:3, 2].mean(dim=-1)
+          # loss that forces the little finger to curl towards palm
+          loss3 = fingertip_position[:,4, 2]
           # combine the losses for all fingers
-          loss = 1. * loss1 + 1. * loss2
+          loss = 1. * loss1 + 1. * loss2 + 1. * loss3
           return loss
   - name: rock_and_roll
     description: rock and roll

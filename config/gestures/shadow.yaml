@@ -17,8 +17,8 @@ gestures:
           '''
           # loss that forces the thumb to be straight
           loss1 = -fingertip_position[:,0,0]
-          # loss that forces the index, middle, ring and little fingers to curl towards palm
-          loss2 = fingertip_position[:,1:, 2].mean(-1)
+          # loss that forces the index, middle, ring and little fingers to curl towards palm (the least curled one counts)
+          loss2 = torch.amax(fingertip_position[:,1:, 2], dim=-1)
           # combine the losses for all fingers
           loss = 1. * loss1 + 1. * loss2
           return loss
@@ -44,7 +44,7 @@ gestures:
   - name: scissors
     description: scissors
     origin: project (the paper's generated scissors, for five fingers)
-    check: {touch: [[thumb, ring]], extended: [index, middle]}
+    check: {touch: [[thumb, ring]], extended: [index, middle], curled: [little]}
     source: |
       def gesture_scissors_shadow(fingertip_position):
           '''
@@ -52,12 +52,14 @@ gestures:
           for shadow
           indices: 0-thumb, 1-index finger, 2-middle finger, 3-ring finger, 4-little finger
           '''
-          # loss that forces the tips of thumb, ring finger and little finger to be close together
-          loss1 = (torch.norm(fingertip_position[:,0] - fingertip_position[:,3], dim=-1) + torch.norm(fingertip_position[:,0] - fingertip_position[:,4], dim=-1)) / 2
+          # loss that forces the tips of thumb and ring finger to be close together
+          loss1 = torch.norm(fingertip_position[:,0] - fingertip_position[:,3], dim=-1)
           # loss that forces the index finger and middle finger to be straight
           loss2 = -fingertip_position[:,1:3, 2].mean(dim=-1)
+          # loss that forces the little finger to curl towards palm
+          loss3 = fingertip_position[:,4, 2]
           # combine the losses for all fingers
-          loss = 1. * loss1 + 1. * loss2
+          loss = 1. * loss1 + 1. * loss2 + 1. * loss3
           return loss
   - name: rock_and_roll
     description: rock and roll
@@ -92,8 +94,8 @@ gestures:
           loss1 = -fingertip_position[:,0,0]
           # loss that forces the little finger to be straight
           loss2 = -fingertip_position[:,4, 2]
-          # loss that forces the index, middle and ring fingers to curl towards palm
-          loss3 = fingertip_position[:,1:4, 2].mean(-1)
+          # loss that forces the index, middle and ring fingers to curl towards palm (the least curled one counts)
+          loss3 = torch.amax(fingertip_position[:,1:4, 2], dim=-1)
           # combine the losses for all fingers
           loss = 1. * loss1 + 1. * loss2 + 1. * loss3
           return loss
@@ -112,8 +114,8 @@ gestures:
           loss1 = -fingertip_position[:,0,0]
           # loss that forces the index finger to be straight
           loss2 = -fingertip_position[:,1, 2]
-          # loss that forces the middle, ring and little fingers to curl towards palm
-          loss3 = fingertip_position[:,2:, 2].mean(-1)
+          # loss that forces the middle, ring and little fingers to curl towards palm (the least curled one counts)
+          loss3 = torch.amax(fingertip_position[:,2:, 2], dim=-1)
           # combine the losses for all fingers
           loss = 1. * loss1 + 1. * loss2 + 1. * loss3
           return loss
