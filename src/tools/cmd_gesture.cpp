@@ -95,6 +95,7 @@ int gestureCommand(const Args& args) {
   }
   gesture::GestureConfig cfg = gesture::GestureConfig::defaults(hand.name);
   cfg.mpc_steps = static_cast<int>(args.number("steps", cfg.mpc_steps));
+  cfg.correct_offset = args.get("correct-offset", "true") == "true";
   cfg.planner.iterations = static_cast<int>(args.number("iterations", cfg.planner.iterations));
   cfg.planner.samples = static_cast<int>(args.number("samples", cfg.planner.samples));
   gesture::GesturePlanner planner(hand, models, cfg);
