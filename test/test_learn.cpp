@@ -355,3 +355,36 @@ TEST(TrainCommand, ASigkilledTrainingResumesFromItsCheckpoint) {
   EXPECT_EQ(loadModel(out).info().training["epochs_run"], 40);
   EXPECT_FALSE(fs::exists(checkpoint)) << "the checkpoint is removed once the model is written";
 }
+
+TEST(ModelFile, RefusesAModelOfAnOlderVersionOfTheHand) {
+  HandDescription hand = loadHand("allegro");
+  learn::ModelInfo info;
+  info.kind = learn::ModelKind::kForward;
+  info.hand = "allegro";
+  info.setting = Setting::kQuasiStatic;
+  info.state_dim = hand.state_dim;
+  info.action_dim = hand.action_dim;
+  info.hidden = {8};
+  info.state_mean.assign(hand.state_dim, 0.0f);
+  info.state_std.assign(hand.state_dim, 1.0f);
+  learn::Mlp net(info.inputs(), info.hidden, info.outputs());
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("modex_digest_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string path = (dir / "f.modex").string();
+  learn::saveModel(path, info, net);
+  const learn::InternalModel model = learn::loadModel(path);
+  ASSERT_TRUE(model.info().provenance.contains("hand_model_crc32"));
+  EXPECT_NO_THROW(model.checkFor(hand, learn::ModelKind::kForward, "the model"));
+  // the same hand after its MJCF changed (as when a model generator is fixed)
+  const std::string changed = (dir / "allegro.xml").string();
+  std::filesystem::copy_file(hand.mjcf_path, changed);
+  std::ofstream(changed, std::ios::app) << "<!-- a changed joint -->\n";
+  hand.mjcf_path = changed;
+  try {
+    model.checkFor(hand, learn::ModelKind::kForward, "the model");
+    ADD_FAILURE() << "a model of another version of the hand was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("train it again"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove_all(dir);
+}

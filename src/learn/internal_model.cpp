@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <array>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -96,6 +97,10 @@ torch::Tensor InternalModel::predictAction(const torch::Tensor& states, const to
   return net_->forward(torch::cat({normalise(states), normalise(targets)}, 1)).clamp(-1.0, 1.0);
 }
 
+namespace {
+std::string handModelDigest(const std::string& mjcf_path);  // below, beside the file format's CRC
+}
+
 void InternalModel::checkFor(const HandDescription& hand, ModelKind kind, const std::string& where) const {
   if (info_.kind != kind) {
     throw Error(where + " is a " + modelKindName(info_.kind) + " model; a " + modelKindName(kind) + " model is needed");
@@ -105,6 +110,15 @@ void InternalModel::checkFor(const HandDescription& hand, ModelKind kind, const 
     throw Error(where + " has dims state " + std::to_string(info_.state_dim) + " / action " +
                 std::to_string(info_.action_dim) + "; hand '" + hand.name + "' has " + std::to_string(hand.state_dim) +
                 " / " + std::to_string(hand.action_dim));
+  }
+  // a model of an older version of the hand's MJCF predicts another hand: refuse it
+  if (info_.provenance.is_object() && info_.provenance.contains("hand_model_crc32") && !hand.mjcf_path.empty()) {
+    const std::string now = handModelDigest(hand.mjcf_path);
+    if (!now.empty() && now != info_.provenance["hand_model_crc32"].get<std::string>()) {
+      throw Error(where + " was trained on another version of the hand model " + hand.mjcf_path +
+                  " (it has changed since, crc32 " + info_.provenance["hand_model_crc32"].get<std::string>() +
+                  " then, " + now + " now): train it again");
+    }
   }
 }
 
@@ -216,12 +230,35 @@ void readContainer(const std::string& path, nlohmann::json* header, std::string*
   }
 }
 
+namespace {
+// CRC32 of the hand's MJCF file, as text ("" when it cannot be read).
+std::string handModelDigest(const std::string& mjcf_path) {
+  std::ifstream in(mjcf_path, std::ios::binary);
+  if (!in) return "";
+  std::ostringstream text;
+  text << in.rdbuf();
+  char hex[9];
+  std::snprintf(hex, sizeof hex, "%08x", crc32(text.str()));
+  return hex;
+}
+}  // namespace
+
 void saveModel(const std::string& path, const ModelInfo& info, Mlp& net) {
   torch::serialize::OutputArchive archive;
   net->save(archive);
   std::ostringstream blob;
   archive.save_to(blob);
   nlohmann::json header = info.toJson();
+  // which version of the hand's model this one was saved against (checkFor compares)
+  if (!header["provenance"].is_object()) header["provenance"] = nlohmann::json::object();
+  if (!header["provenance"].contains("hand_model_crc32")) {
+    try {
+      const std::string digest = handModelDigest(loadHand(info.hand).mjcf_path);
+      if (!digest.empty()) header["provenance"]["hand_model_crc32"] = digest;
+    } catch (const Error&) {
+      // a hand this package does not know: nothing to compare against later
+    }
+  }
   header["type"] = "model";
   writeContainer(path, header, blob.str());
 }

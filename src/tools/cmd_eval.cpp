@@ -105,9 +105,16 @@ int runGroup(const Args& args, const std::string& hand_name, Setting setting, co
     const fs::path path = out / "models" / (tag + "_" + learn::modelKindName(kind) + ".modex");
     std::shared_ptr<learn::InternalModel> model;
     if (fs::exists(path)) {
-      model = std::make_shared<learn::InternalModel>(learn::loadModel(path.string()));
-      std::printf("[%s] reusing %s\n", tag.c_str(), path.c_str());
-    } else {
+      try {
+        model = std::make_shared<learn::InternalModel>(learn::loadModel(path.string()));
+        model->checkFor(hand, kind, path.string());
+        std::printf("[%s] reusing %s\n", tag.c_str(), path.c_str());
+      } catch (const Error& e) {
+        std::printf("[%s] not reusing a model: %s\n", tag.c_str(), e.what());
+        model.reset();
+      }
+    }
+    if (!model) {
       Args a = args;
       a.options["kind"] = learn::modelKindName(kind);
       learn::TrainConfig cfg = trainConfigFrom(a, setting);
