@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "cli_args.h"
+#include "modex/gesture/check.h"
 #include "modex/core/random_drive.h"
 #include "modex/core/sim_hand.h"
 
@@ -28,8 +29,8 @@ namespace {
 const char* kUsage =
     "usage: modex <subcommand> [options]\n"
     "  hands                         list the known hands and their dimensions\n"
-    "  check <hand> [--seconds S] [--setting quasi_static|sequential]\n"
-    "                                drive the simulated hand randomly; report stability and workspace\n"
+    "  check <hand> [--seconds S] [--setting quasi_static|sequential] [--holds 1500]\n"
+    "                                drive the simulated hand randomly; report stability, workspace, finger bend\n"
     "  bench sim [--hand H|all] [--steps N] [--repeats R] [--setting S]\n"
     "                                mj_step/s: raw MuJoCo loop against the sim node's stepping path\n"
     "  explore --hand H --out data.bag [--setting S] [--transitions N] [--episode-length 50] [--seed K] [--threads 2]\n"
@@ -92,6 +93,31 @@ int check(const Args& args) {
   const SettlingReport settle = measureSettling(hand.model().shared_from_this());
   std::printf("  quasi-static hold (%d frames): tips drift %.1f mm after it, start dependence %.1f mm\n",
               hand.description().skip_frames_quasi_static, 1000 * settle.drift, 1000 * settle.start_dependence);
+  // how far each finger bends under random actions: what gesture checks can ask of this hand
+  try {
+    const gesture::GestureConventions conventions = gesture::loadConventions(hand.description());
+    const int holds = static_cast<int>(args.number("holds", 1500));
+    SimHand probe(hand.model().shared_from_this());
+    probe.reset(1);
+    const int fingers = static_cast<int>(hand.description().fingertips.size());
+    std::vector<double> lo(fingers, 1e9), hi(fingers, 0);
+    for (int i = 0; i < holds; ++i) {
+      probe.setAction(probe.randomAction());
+      probe.controlStep(Setting::kQuasiStatic);
+      const std::vector<double> e = gesture::fingerExtensions(conventions, probe);
+      for (int f = 0; f < fingers; ++f) {
+        lo[f] = std::min(lo[f], e[f]);
+        hi[f] = std::max(hi[f], e[f]);
+      }
+    }
+    std::printf("  finger extension (tip-to-base / straight) over %d random quasi-static holds:", holds);
+    for (int f = 0; f < fingers; ++f) {
+      std::printf(" %s %.2f-%.2f", hand.description().finger_labels[f].c_str(), lo[f], hi[f]);
+    }
+    std::printf("\n");
+  } catch (const Error&) {
+    // no gesture conventions (the Robotiq gripper): nothing to report
+  }
   return r.all_finite && r.instabilities == 0 ? 0 : 1;
 }
 
