@@ -130,6 +130,7 @@ class PlannerNode {
     hand_.yaml_text = info_.yaml;  // the gesture conventions live in the hand's YAML
     hand_.yaml_path = "hand '" + info_.name + "' (get_info)";
     hand_.fingertips = info_.fingertip_names;
+    hand_.actuators = info_.actuator_names;
     hand_.finger_labels = info_.finger_labels;
     env_ = std::make_unique<RosHand>(hand_nh_, info_, setting_);
     markers_ = pnh.advertise<visualization_msgs::MarkerArray>("markers", 1, true);
