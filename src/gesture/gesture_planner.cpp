@@ -62,15 +62,12 @@ plan::PlanResult GesturePlanner::plan(const torch::Tensor& state, ScriptCost& sc
     const torch::Tensor pose = best.predicted[best.predicted.size(0) - 1];
     const plan::Prior prior =
         plan::inversePrior(*models_.inverse, state, pose, config_.planner.horizon, config_.planner.prior_variance_fallback);
-    plan::PlanResult refined = cem_->plan(state, *dynamics_, cost, &prior);
-    refined.samples_used += best.samples_used;
-    refined.iterations += best.iterations;
-    if (refined.cost <= best.cost) {
-      best = refined;
-    } else {
-      best.samples_used = refined.samples_used;
-      best.iterations = refined.iterations;
-    }
+    const plan::PlanResult refined = cem_->plan(state, *dynamics_, cost, &prior);
+    const long samples = best.samples_used + refined.samples_used;
+    const int iterations = best.iterations + refined.iterations;
+    if (refined.cost <= best.cost) best = refined;
+    best.samples_used = samples;  // both CEMs count
+    best.iterations = iterations;
   }
   best.compute_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return best;
@@ -106,18 +103,17 @@ GestureResult GesturePlanner::realise(plan::HandEnvironment& env, ScriptCost& co
 
 GestureTrial tryGestureInSim(const std::shared_ptr<const SimModel>& sim, GesturePlanner& planner,
                              const GestureConventions& conventions, const LibraryGesture& gesture, std::uint64_t seed) {
-  if (!gesture.check) throw Error("gesture '" + gesture.name + "' has no geometric check in the library");
   GestureTrial t;
   t.name = gesture.name;
   SimHand hand(sim);
   hand.reset(seed);
   plan::SimEnvironment env(&hand, Setting::kQuasiStatic);
-  const auto t0 = std::chrono::steady_clock::now();
   ScriptCost cost(gesture.source, conventions, env.observe());
-  t.compile_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   t.result = planner.realise(env, cost);
-  t.check = evaluateCheck(*gesture.check, conventions, hand);
-  t.passed = t.check.passed;
+  if (gesture.check) {
+    t.check = evaluateCheck(*gesture.check, conventions, hand);
+    t.passed = t.check.passed;
+  }
   return t;
 }
 

@@ -10,8 +10,8 @@
 namespace modex::gesture {
 namespace {
 
-std::string firstLine(const std::string& s) {
-  // TorchScript errors are long; the first lines say what and where
+std::string firstLines(const std::string& s) {
+  // TorchScript errors are long; the first eight lines say what and where
   std::string out;
   int lines = 0;
   for (char c : s) {
@@ -32,7 +32,7 @@ ScriptCost::ScriptCost(const std::string& source, const GestureConventions& conv
   try {
     unit_ = torch::jit::compile(source_.compilable);
   } catch (const std::exception& e) {
-    throw Error("the cost function does not compile as TorchScript: " + firstLine(e.what()));
+    throw Error("the cost function does not compile as TorchScript: " + firstLines(e.what()));
   }
   order_ = torch::tensor(std::vector<int64_t>(conventions.finger_order.begin(), conventions.finger_order.end()));
   const int64_t fingers = static_cast<int64_t>(conventions.finger_order.size());
@@ -66,7 +66,7 @@ torch::Tensor ScriptCost::evaluate(const torch::Tensor& trajectory, const torch:
   try {
     out = unit_->run_method(source_.function_name, tips);
   } catch (const std::exception& e) {
-    throw Error("the cost function failed when run: " + firstLine(e.what()));
+    throw Error("the cost function failed when run: " + firstLines(e.what()));
   }
   if (!out.isTensor()) throw Error("the cost function returned a " + out.tagKind() + ", not a tensor");
   torch::Tensor costs = out.toTensor();
@@ -77,13 +77,13 @@ torch::Tensor ScriptCost::evaluate(const torch::Tensor& trajectory, const torch:
     throw Error("the cost function returned shape [" + shape + "]; expected one cost per sample, [" +
                 std::to_string(n) + "]");
   }
-  if (!costs.is_floating_point()) costs = costs.to(torch::kFloat32);
+  costs = costs.to(torch::kFloat32);
   const int64_t bad = (~torch::isfinite(costs)).sum().item<int64_t>();
   if (bad > 0) {
     throw Error("the cost function returned " + std::to_string(bad) + " non-finite costs of " + std::to_string(n) +
                 " (NaN or infinity)");
   }
-  return costs.to(torch::kFloat32);
+  return costs;
 }
 
 torch::Tensor ScriptCost::ofStates(const torch::Tensor& states) {

@@ -191,22 +191,29 @@ class PlannerNode {
     return *it->second;
   }
 
+  // A sphere at fingertip k of `tips` ([S], float64, contiguous), in the hand frame.
+  visualization_msgs::Marker fingertipSphere(const std::string& ns, int k, const torch::Tensor& tips,
+                                             double diameter) const {
+    visualization_msgs::Marker m;
+    m.header.frame_id = hand_.hand_frame;
+    m.header.stamp = ros::Time::now();
+    m.ns = ns;
+    m.id = k;
+    m.type = visualization_msgs::Marker::SPHERE;
+    m.pose.position.x = tips[3 * k].item<double>();
+    m.pose.position.y = tips[3 * k + 1].item<double>();
+    m.pose.position.z = tips[3 * k + 2].item<double>();
+    m.pose.orientation.w = 1;
+    m.scale.x = m.scale.y = m.scale.z = diameter;
+    return m;
+  }
+
   void publishMarkers(const torch::Tensor& target, const torch::Tensor& predicted) {
     visualization_msgs::MarkerArray array;
     const int fingers = hand_.state_dim / 3;
     const torch::Tensor t = target.to(torch::kFloat64).contiguous();
     for (int k = 0; k < fingers; ++k) {
-      visualization_msgs::Marker m;
-      m.header.frame_id = hand_.hand_frame;
-      m.header.stamp = ros::Time::now();
-      m.ns = "target";
-      m.id = k;
-      m.type = visualization_msgs::Marker::SPHERE;
-      m.pose.position.x = t[3 * k].item<double>();
-      m.pose.position.y = t[3 * k + 1].item<double>();
-      m.pose.position.z = t[3 * k + 2].item<double>();
-      m.pose.orientation.w = 1;
-      m.scale.x = m.scale.y = m.scale.z = 2 * hand_.success_threshold_m;
+      visualization_msgs::Marker m = fingertipSphere("target", k, t, 2 * hand_.success_threshold_m);
       m.color.g = 0.9f;
       m.color.a = 0.5f;
       array.markers.push_back(m);
@@ -305,17 +312,7 @@ class PlannerNode {
     array.markers.push_back(clear);
     const torch::Tensor p = predicted.to(torch::kFloat64).contiguous();
     for (int k = 0; k < hand_.state_dim / 3; ++k) {
-      visualization_msgs::Marker m;
-      m.header.frame_id = hand_.hand_frame;
-      m.header.stamp = ros::Time::now();
-      m.ns = "gesture";
-      m.id = k;
-      m.type = visualization_msgs::Marker::SPHERE;
-      m.pose.position.x = p[3 * k].item<double>();
-      m.pose.position.y = p[3 * k + 1].item<double>();
-      m.pose.position.z = p[3 * k + 2].item<double>();
-      m.pose.orientation.w = 1;
-      m.scale.x = m.scale.y = m.scale.z = 0.015;
+      visualization_msgs::Marker m = fingertipSphere("gesture", k, p, 0.015);
       m.color.r = 0.9f;
       m.color.b = 0.9f;
       m.color.a = 0.7f;

@@ -54,7 +54,7 @@ int gestureCommand(const Args& args) {
   }
 
   // the gestures to try: generated from --text, or from the library
-  std::vector<gesture::LibraryGesture> todo;
+  std::vector<gesture::LibraryGesture> gestures;  // to realise
   if (args.options.count("text")) {
     const gesture::LlmClient client(llmConfigFrom(args));
     const gesture::GeneratedCost g = gesture::generateCostFunction(client, conventions, library, args.get("text", ""));
@@ -65,16 +65,14 @@ int gestureCommand(const Args& args) {
     lg.origin = "llm " + client.config().model;
     lg.source = g.source;
     if (const auto* known = library.find(args.get("check-as", ""))) lg.check = known->check;
-    todo.push_back(lg);
+    gestures.push_back(lg);
   } else {
     const std::string names = args.get("names", "all");
-    for (const auto& g : library.gestures()) {
-      if (names == "all") todo.push_back(g);
-    }
-    for (const auto& n : splitList(names == "all" ? "" : names)) {
+    if (names == "all") gestures = library.gestures();
+    for (const auto& n : names == "all" ? std::vector<std::string>{} : splitList(names)) {
       const auto* g = library.find(n);
       if (!g) throw Error("the library " + library_path + " has no gesture '" + n + "'");
-      todo.push_back(*g);
+      gestures.push_back(*g);
     }
   }
 
@@ -101,23 +99,15 @@ int gestureCommand(const Args& args) {
   gesture::GesturePlanner planner(hand, models, cfg);
 
   int passed = 0, checked = 0;
-  for (const auto& g : todo) {
-    if (!g.check) {
-      // no check to judge it by: realise and report the cost only
-      SimHand h(sim);
-      h.reset(1);
-      plan::SimEnvironment env(&h, Setting::kQuasiStatic);
-      gesture::ScriptCost cost(g.source, conventions, env.observe());
-      const auto r = planner.realise(env, cost);
-      std::printf("gesture hand=%s name=%s predicted_cost=%.4f final_cost=%.4f ms_per_step=%.1f (no check)\n",
-                  hand.name.c_str(), g.name.c_str(), r.predicted_cost, r.final_cost, r.step_ms.back());
-    } else {
-      const gesture::GestureTrial t = gesture::tryGestureInSim(sim, planner, conventions, g, 1);
+  for (const auto& g : gestures) {
+    const gesture::GestureTrial t = gesture::tryGestureInSim(sim, planner, conventions, g, 1);
+    std::printf("gesture hand=%s name=%s passed=%s predicted_cost=%.4f final_cost=%.4f ms_per_step=%.1f\n",
+                hand.name.c_str(), g.name.c_str(), g.check ? (t.passed ? "1" : "0") : "- (no check)",
+                t.result.predicted_cost, t.result.final_cost, t.result.step_ms.back());
+    if (g.check) {
       ++checked;
       passed += t.passed;
-      std::printf("gesture hand=%s name=%s passed=%d predicted_cost=%.4f final_cost=%.4f ms_per_step=%.1f\n"
-                  "  check: %s\n", hand.name.c_str(), g.name.c_str(), t.passed, t.result.predicted_cost,
-                  t.result.final_cost, t.result.step_ms.back(), t.check.report.c_str());
+      std::printf("  check: %s\n", t.check.report.c_str());
     }
     std::fflush(stdout);
     if (args.options.count("text") && args.options.count("save")) {

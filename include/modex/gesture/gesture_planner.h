@@ -52,13 +52,12 @@ class GesturePlanner {
 };
 
 // One library gesture on a simulated hand: reset (seed), realise with the
-// planner, then the gesture's geometric check on the pose reached.
+// planner, then the gesture's geometric check on the pose reached (when it has one).
 struct GestureTrial {
   std::string name;
-  bool passed = false;
+  bool passed = false;  // false too when the gesture has no check
   CheckOutcome check;
   GestureResult result;
-  double compile_ms = 0;
 };
 GestureTrial tryGestureInSim(const std::shared_ptr<const SimModel>& sim, GesturePlanner& planner,
                              const GestureConventions& conventions, const LibraryGesture& gesture, std::uint64_t seed);
