@@ -20,5 +20,5 @@ gesture:
   indices: "0-thumb, 1-index finger, 2-middle finger, 3-ring finger, 4-little finger"
   frame: "forearm frame: z along the forearm and the straight fingers, -y the palm's side (fingers curl towards -y), +x the thumb's side"
   straight: "fingers: large z (fingertip_position[:, i, 2] up); thumb: large x (fingertip_position[:, 0, 0], out to the side)"
-  curled: "fingers: small z, the tip down towards the palm (-y)"
+  curled: "fingers: small z and small |y|: the tip folded back to the palm, not pointing out of it (a finger bent only at its knuckle has small z too, but a large |y|)"
   finger_bases: [thproximal, ffproximal, mfproximal, rfproximal, lfproximal]   # fingertips order
