@@ -19,8 +19,8 @@ namespace {
 struct HandCase {
   std::string hand;
   int transitions;  // quasi-static exploration
-  // how many of the six must pass their check: all on Allegro and XHAND; Shadow and
-  // MyoHand pass some, and which ones varies with the models (docs/gestures.md says why)
+  // how many of the six must pass their check: all on Allegro, XHAND and Shadow; MyoHand
+  // passes some, and which ones varies with the models (docs/gestures.md says why)
   int must_pass;
 };
 
@@ -77,7 +77,7 @@ TEST_P(GestureInSim, LibraryGesturesPassTheirChecks) {
 
 INSTANTIATE_TEST_SUITE_P(Hands, GestureInSim,
                          ::testing::Values(HandCase{"allegro", 8000, 6}, HandCase{"xhand", 10000, 6},
-                                           HandCase{"shadow", 10000, 3}, HandCase{"myohand", 10000, 2}),
+                                           HandCase{"shadow", 10000, 6}, HandCase{"myohand", 10000, 2}),
                          [](const auto& info) { return info.param.hand; });
 
 TEST(GestureChecks, MeasureWhatTheySay) {

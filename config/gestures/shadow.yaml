@@ -58,8 +58,8 @@ gestures:
           loss2 = -fingertip_position[:,1:3, 2].mean(dim=-1)
           # loss that forces the little finger to curl back to the palm: tip low (small z) and not sticking out of it (small |y|)
           loss3 = (fingertip_position[:,4, 2] + torch.abs(fingertip_position[:,4, 1]))
-          # combine the losses for all fingers
-          loss = 1. * loss1 + 1. * loss2 + 1. * loss3
+          # combine the losses for all fingers (the touch counts twice: folding the little finger pulls the ring finger away from the thumb)
+          loss = 2. * loss1 + 1. * loss2 + 1. * loss3
           return loss
   - name: rock_and_roll
     description: rock and roll

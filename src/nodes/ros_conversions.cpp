@@ -56,4 +56,18 @@ Eigen::VectorXd fingertipVector(const modex::HandState& msg) {
   return v;
 }
 
+geometry_msgs::TransformStamped fingertipsCenterTransform(const std::string& hand_frame, const Eigen::VectorXd& tips,
+                                                         const ros::Time& stamp) {
+  const Eigen::Vector3d mean = Eigen::Map<const Eigen::Matrix3Xd>(tips.data(), 3, tips.size() / 3).rowwise().mean();
+  geometry_msgs::TransformStamped center;
+  center.header.stamp = stamp;
+  center.header.frame_id = hand_frame;
+  center.child_frame_id = "fingertips_center";
+  center.transform.translation.x = mean.x();
+  center.transform.translation.y = mean.y();
+  center.transform.translation.z = mean.z();
+  center.transform.rotation.w = 1.0;
+  return center;
+}
+
 }  // namespace modex::ros_bridge

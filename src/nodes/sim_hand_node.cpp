@@ -120,18 +120,9 @@ class SimHandNode {
     t.transform.rotation.x = d->xquat[4 * b + 1];
     t.transform.rotation.y = d->xquat[4 * b + 2];
     t.transform.rotation.z = d->xquat[4 * b + 3];
-    geometry_msgs::TransformStamped center;
-    center.header = t.header;
-    center.header.frame_id = hand_->description().hand_frame;
-    center.child_frame_id = "fingertips_center";
     SimHand settled(hand_->model().shared_from_this());  // where the tips rest under the zero action
     settled.stepFrames(static_cast<int>(0.5 / hand_->model().timestep()));
-    const Eigen::VectorXd tips = settled.fingertips();
-    const Eigen::Vector3d mean = Eigen::Map<const Eigen::Matrix3Xd>(tips.data(), 3, tips.size() / 3).rowwise().mean();
-    center.transform.translation.x = mean.x();
-    center.transform.translation.y = mean.y();
-    center.transform.translation.z = mean.z();
-    center.transform.rotation.w = 1.0;
+    const auto center = ros_bridge::fingertipsCenterTransform(t.child_frame_id, settled.fingertips(), t.header.stamp);
     static_tf_.sendTransform(std::vector<geometry_msgs::TransformStamped>{t, center});
   }
 

@@ -146,15 +146,7 @@ class XhandBridgeNode {
     Joints mid{};
     for (int j = 0; j < kJoints; ++j) mid[j] = 0.5 * (bridge_->model().limits[j].lower + bridge_->model().limits[j].upper);
     const Eigen::VectorXd tips = bridge_->fingertips(mid);
-    const Eigen::Vector3d mean = Eigen::Map<const Eigen::Matrix3Xd>(tips.data(), 3, tips.size() / 3).rowwise().mean();
-    geometry_msgs::TransformStamped center;
-    center.header = t.header;
-    center.header.frame_id = description_.hand_frame;
-    center.child_frame_id = "fingertips_center";
-    center.transform.translation.x = mean.x();
-    center.transform.translation.y = mean.y();
-    center.transform.translation.z = mean.z();
-    center.transform.rotation.w = 1.0;
+    const auto center = ros_bridge::fingertipsCenterTransform(t.child_frame_id, tips, t.header.stamp);
     static_tf_.sendTransform(std::vector<geometry_msgs::TransformStamped>{t, center});
   }
 

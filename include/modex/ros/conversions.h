@@ -2,6 +2,7 @@
 // Shared by every node that speaks that interface (sim hand, XHAND bridge).
 #pragma once
 #include <ros/time.h>
+#include <geometry_msgs/TransformStamped.h>
 #include <sensor_msgs/JointState.h>
 
 #include <Eigen/Core>
@@ -22,6 +23,11 @@ void fillHandInfo(const HandDescription& hand, const std::vector<std::string>& j
 
 // The flattened internal-model state (3 values per fingertip) of a HandState.
 Eigen::VectorXd fingertipVector(const modex::HandState& msg);
+
+// The static "fingertips_center" frame under the hand frame: the mean of the given
+// fingertips (x, y, z per tip), a view target for rviz that suits every hand.
+geometry_msgs::TransformStamped fingertipsCenterTransform(const std::string& hand_frame, const Eigen::VectorXd& tips,
+                                                         const ros::Time& stamp);
 
 inline Eigen::VectorXd toEigen(const std::vector<double>& v) {
   return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
