@@ -77,7 +77,7 @@ TEST_P(GestureInSim, LibraryGesturesPassTheirChecks) {
 
 INSTANTIATE_TEST_SUITE_P(Hands, GestureInSim,
                          ::testing::Values(HandCase{"allegro", 8000, 6}, HandCase{"xhand", 10000, 6},
-                                           HandCase{"shadow", 10000, 6}, HandCase{"myohand", 10000, 2}),
+                                           HandCase{"shadow", 10000, 6}, HandCase{"myohand", 10000, 3}),
                          [](const auto& info) { return info.param.hand; });
 
 TEST(GestureChecks, MeasureWhatTheySay) {

@@ -17,8 +17,8 @@ gestures:
           '''
           # loss that forces the thumb to be straight
           loss1 = -fingertip_position[:,0,0]
-          # loss that forces the index, middle, ring and little fingers to curl towards palm
-          loss2 = fingertip_position[:,1:, 2].mean(-1)
+          # loss that forces the index, middle, ring and little fingers to curl: tips close to the wrist at (0, 0, 0.22)
+          loss2 = torch.norm(fingertip_position[:,1:] - torch.tensor([0.0, 0.0, 0.22]), dim=-1).mean(dim=-1)
           # combine the losses for all fingers
           loss = 1. * loss1 + 1. * loss2
           return loss
@@ -56,7 +56,7 @@ gestures:
           loss1 = torch.norm(fingertip_position[:,0] - fingertip_position[:,3], dim=-1)
           # loss that forces the index finger and middle finger to be straight
           loss2 = -fingertip_position[:,1:3, 2].mean(dim=-1)
-          # loss that forces the little finger to curl towards palm
+          # loss that forces the little finger to curl towards palm (small z: pulled towards the wrist instead, it takes the ring finger off the thumb)
           loss3 = fingertip_position[:,4, 2]
           # combine the losses for all fingers
           loss = 1. * loss1 + 1. * loss2 + 1. * loss3
@@ -94,8 +94,8 @@ gestures:
           loss1 = -fingertip_position[:,0,0]
           # loss that forces the little finger to be straight
           loss2 = -fingertip_position[:,4, 2]
-          # loss that forces the index, middle and ring fingers to curl towards palm
-          loss3 = fingertip_position[:,1:4, 2].mean(-1)
+          # loss that forces the index, middle and ring fingers to curl: tips close to the wrist at (0, 0, 0.22)
+          loss3 = torch.norm(fingertip_position[:,1:4] - torch.tensor([0.0, 0.0, 0.22]), dim=-1).mean(dim=-1)
           # combine the losses for all fingers
           loss = 1. * loss1 + 1. * loss2 + 1. * loss3
           return loss
@@ -114,8 +114,8 @@ gestures:
           loss1 = -fingertip_position[:,0,0]
           # loss that forces the index finger to be straight
           loss2 = -fingertip_position[:,1, 2]
-          # loss that forces the middle, ring and little fingers to curl towards palm
-          loss3 = fingertip_position[:,2:, 2].mean(-1)
+          # loss that forces the middle, ring and little fingers to curl: tips close to the wrist at (0, 0, 0.22)
+          loss3 = torch.norm(fingertip_position[:,2:] - torch.tensor([0.0, 0.0, 0.22]), dim=-1).mean(dim=-1)
           # combine the losses for all fingers
           loss = 1. * loss1 + 1. * loss2 + 1. * loss3
           return loss
