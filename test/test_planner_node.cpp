@@ -4,14 +4,17 @@
 #include <ros/ros.h>
 #include <std_srvs/Trigger.h>
 
+#include <atomic>
 #include <filesystem>
 #include <mutex>
 
 #include "fake_llm_server.h"
 #include "modex/Gesture.h"
+#include "modex/GetHandInfo.h"
 #include "modex/HandState.h"
 #include "modex/PlanReach.h"
 #include "modex/Reach.h"
+#include "modex/StepHand.h"
 #include "modex/core/explore.h"
 #include "modex/gesture/library.h"
 #include "modex/gesture/script_cost.h"
@@ -56,6 +59,47 @@ modex::Gesture callGesture(const std::string& name, const std::string& text = ""
   EXPECT_TRUE(ros::service::call("/planner/gesture", g));
   return g;
 }
+
+// A hand under /stalled_hand that answers get_info (the sim hand's answer) and
+// step, but publishes one state at most: a hand that stopped, or never started.
+struct StalledHand {
+  modex::GetHandInfo::Response info;
+  ros::ServiceServer info_srv, step_srv;
+  ros::Publisher state_pub;
+  std::atomic<int> steps{0};
+
+  void advertise(ros::NodeHandle& nh) {
+    modex::GetHandInfo real;
+    ros::service::waitForService("/hand/get_info", ros::Duration(60));
+    EXPECT_TRUE(ros::service::call("/hand/get_info", real));
+    info = real.response;
+    state_pub = nh.advertise<modex::HandState>("/stalled_hand/state", 1, true);
+    info_srv = nh.advertiseService<modex::GetHandInfo::Request, modex::GetHandInfo::Response>(
+        "/stalled_hand/get_info", [this](auto&, auto& res) {
+          res = info;
+          return true;
+        });
+    step_srv = nh.advertiseService<modex::StepHand::Request, modex::StepHand::Response>(
+        "/stalled_hand/step", [this](auto&, auto& res) {
+          ++steps;
+          res.success = false;  // it takes the action and never reports a state
+          res.message = "stalled";
+          return true;
+        });
+  }
+
+  void publishOnce(const std::vector<double>& tips) {
+    modex::HandState s;
+    s.header.stamp = ros::Time::now();
+    for (size_t k = 0; k + 2 < tips.size(); k += 3) {
+      geometry_msgs::Point p;
+      p.x = tips[k], p.y = tips[k + 1], p.z = tips[k + 2];
+      s.fingertips.push_back(p);
+    }
+    state_pub.publish(s);
+  }
+};
+StalledHand g_stalled;
 
 double tipDistance(const std::vector<double>& tips, int a, int b) {
   double d = 0;
@@ -110,6 +154,41 @@ TEST(PlannerNode, BadRequestsFailWithAReasonAndNothingMoves) {
 }
 
 // Allegro fingertips in the state: index 0, middle 1, ring 2, thumb 3.
+TEST(PlannerNode, AHandThatPublishesNoStateFailsTheRequestAndTheNodeStays) {
+  // never published: nothing is planned or sent
+  modex::Reach r;
+  r.request.target = asVector(g_targets[0]);
+  ASSERT_TRUE(ros::service::call("/planner_stalled/reach", r));
+  EXPECT_FALSE(r.response.success);
+  EXPECT_NE(r.response.message.find("/stalled_hand/state"), std::string::npos) << r.response.message;
+  EXPECT_EQ(g_stalled.steps.load(), 0);
+  modex::PlanReach p;
+  p.request.target = r.request.target;
+  ASSERT_TRUE(ros::service::call("/planner_stalled/plan", p));
+  EXPECT_FALSE(p.response.success);
+  EXPECT_NE(p.response.message.find("no fresh state"), std::string::npos) << p.response.message;
+
+  // one state, then silence after the first step: the reach stops there with the reason
+  std::vector<double> tips;
+  {
+    std::lock_guard<std::mutex> lock(g_mutex);
+    tips = g_last_tips;
+  }
+  ASSERT_FALSE(tips.empty());
+  for (size_t k = 2; k < tips.size(); k += 3) tips[k] += 0.05;  // 5 cm off: the target is not reached as it stands
+  g_stalled.publishOnce(tips);
+  ros::WallDuration(0.3).sleep();
+  r.request.max_steps = 3;
+  ASSERT_TRUE(ros::service::call("/planner_stalled/reach", r));
+  EXPECT_FALSE(r.response.success);
+  EXPECT_NE(r.response.message.find("no fresh state"), std::string::npos) << r.response.message;
+  EXPECT_EQ(g_stalled.steps.load(), 1) << "one action sent, then the planner waited for a state that never came";
+
+  // the node is still there and answers
+  ASSERT_TRUE(ros::service::call("/planner_stalled/reach", r));
+  EXPECT_FALSE(r.response.success);
+}
+
 TEST(PlannerNodeGesture, LibraryGestureIsRealisedOnTheHand) {
   const double before = lastStamp();
   std::vector<double> start;
@@ -204,8 +283,9 @@ int main(int argc, char** argv) {
     for (const auto& p : s->fingertips) g_last_tips.insert(g_last_tips.end(), {p.x, p.y, p.z});
   };
   ros::Subscriber sub = nh.subscribe<modex::HandState>("/hand/state", 10, on_state);
-  ros::AsyncSpinner spinner(1);
+  ros::AsyncSpinner spinner(2);
   spinner.start();
+  g_stalled.advertise(nh);  // before the second planner gives up waiting for its hand
 
   // small quasi-static models of the allegro, trained here, handed to the planner by parameter
   const fs::path dir = fs::temp_directory_path() / ("modex_planner_" + std::to_string(::getpid()));
@@ -218,9 +298,11 @@ int main(int argc, char** argv) {
     learn::ModelInfo info = model->info();
     learn::saveModel(path, info, model->net());
     ros::param::set(std::string("/planner/") + learn::modelKindName(kind) + "_model", path);
+    ros::param::set(std::string("/planner_stalled/") + learn::modelKindName(kind) + "_model", path);
   }
   g_dir = dir;
   ros::service::waitForService("/planner/reach", ros::Duration(60));
+  ros::service::waitForService("/planner_stalled/reach", ros::Duration(60));
   const int rc = RUN_ALL_TESTS();
   ros::shutdown();
   return rc;
