@@ -10,6 +10,7 @@
 #include "modex/core/explore.h"
 #include "modex/gesture/gesture_planner.h"
 #include "modex/learn/trainer.h"
+#include "small_models.h"
 
 using namespace modex;
 using namespace modex::gesture;
@@ -31,18 +32,7 @@ plan::ModelSet trainModels(const std::shared_ptr<const SimModel>& sim, int trans
   e.setting = Setting::kQuasiStatic;
   e.transitions = transitions;
   e.seed = 1;
-  const TransitionSet data = explore(sim, e);
-  plan::ModelSet models;
-  for (auto kind : {learn::ModelKind::kForward, learn::ModelKind::kInverse}) {
-    learn::TrainConfig cfg = learn::defaultTrainConfig(kind, Setting::kQuasiStatic);
-    cfg.hidden = {256, 256};
-    cfg.epochs = 60;
-    cfg.learning_rate = 1e-3;
-    const learn::TrainResult r = learn::train(data, cfg);
-    (kind == learn::ModelKind::kForward ? models.forward : models.inverse) =
-        std::make_shared<learn::InternalModel>(r.info, r.net);
-  }
-  return models;
+  return modex::testing::trainSmallQuasiStaticModels(explore(sim, e), {256, 256});
 }
 
 class GestureInSim : public ::testing::TestWithParam<HandCase> {};

@@ -490,60 +490,66 @@ TEST(XhandCan, MissingInterfaceIsNamed) {
   }
 }
 
-TEST(XhandCan, ClientTalksToTheEmulatorOverTheBus) {
-  Emulator emu(xhandHand(), 4);
-  auto bus = std::make_shared<InProcessCanBus>();
-  CanTransport device(bus->endpoint(kCanIdToHand + 4), kCanIdToHost + 4);
-  device.open();
+// The emulated hand (id 4) serving on its end of an in-process CAN bus, from a thread.
+struct EmulatorOnCanBus {
+  Emulator emu{xhandHand(), 4};
+  std::shared_ptr<InProcessCanBus> bus = std::make_shared<InProcessCanBus>();
+  CanTransport device{bus->endpoint(kCanIdToHand + 4), kCanIdToHost + 4};
   std::atomic<bool> stop{false};
-  std::thread server([&] {
-    while (!stop) emu.serve(device, 5);
-  });
+  std::thread server;
+
+  EmulatorOnCanBus() {
+    device.open();
+    server = std::thread([this] {
+      while (!stop) emu.serve(device, 5);
+    });
+  }
+  ~EmulatorOnCanBus() { stopServing(); }
+  void stopServing() {
+    stop = true;
+    if (server.joinable()) server.join();
+  }
+  // the host's end, for a client
+  std::unique_ptr<CanTransport> hostTransport() {
+    return std::make_unique<CanTransport>(bus->endpoint(kCanIdToHost + 4), kCanIdToHand + 4);
+  }
+};
+
+TEST(XhandCan, ClientTalksToTheEmulatorOverTheBus) {
+  EmulatorOnCanBus rig;
   ClientConfig cfg;
   cfg.hand_id = 4;
   cfg.reply_timeout_ms = 500;
-  XhandClient client(std::make_unique<CanTransport>(bus->endpoint(kCanIdToHost + 4), kCanIdToHand + 4), cfg,
-                     steadyClock());
+  XhandClient client(rig.hostTransport(), cfg, steadyClock());
   HandCommand c;
   const auto s = client.exchange(c);
-  stop = true;
-  server.join();
+  rig.stopServing();
   ASSERT_TRUE(s.has_value()) << client.stats().last_error;
   EXPECT_EQ(client.stats().version, Emulator::kVersion);
   EXPECT_TRUE(std::isfinite(s->joints[5].position));
 }
 
 TEST(XhandCan, ALateReplyTimesOutAndIsDrainedNotTakenForTheNextOne) {
-  Emulator emu(xhandHand(), 4);
-  auto bus = std::make_shared<InProcessCanBus>();
-  CanTransport device(bus->endpoint(kCanIdToHand + 4), kCanIdToHost + 4);
-  device.open();
-  std::atomic<bool> stop{false};
-  std::thread server([&] {
-    while (!stop) emu.serve(device, 5);
-  });
+  EmulatorOnCanBus rig;
   ClientConfig cfg;
   cfg.hand_id = 4;
   cfg.reply_timeout_ms = 500;
-  XhandClient client(std::make_unique<CanTransport>(bus->endpoint(kCanIdToHost + 4), kCanIdToHand + 4), cfg,
-                     steadyClock());
+  XhandClient client(rig.hostTransport(), cfg, steadyClock());
   ASSERT_TRUE(client.exchange(HandCommand{}).has_value());  // connects (version) and one cycle
   cfg.reply_timeout_ms = 30;
-  XhandClient fast(std::make_unique<CanTransport>(bus->endpoint(kCanIdToHost + 4), kCanIdToHand + 4), cfg,
-                   steadyClock());
+  XhandClient fast(rig.hostTransport(), cfg, steadyClock());
   EmulatorFaults slow;
   slow.delay_ms = 150;  // every reply comes 5x later than the client waits
-  emu.setFaults(slow);
+  rig.emu.setFaults(slow);
   EXPECT_FALSE(fast.exchange(HandCommand{}).has_value()) << "the version reply is late too";
   EXPECT_FALSE(fast.exchange(HandCommand{}).has_value());
   EXPECT_GE(fast.stats().timeouts, 2u);
-  emu.setFaults(EmulatorFaults{});
+  rig.emu.setFaults(EmulatorFaults{});
   std::this_thread::sleep_for(std::chrono::milliseconds(1000));  // the late replies have landed by now
   const auto frames_before = fast.stats().parser.frames;
   const auto replies_before = fast.stats().replies;
   EXPECT_TRUE(fast.exchange(HandCommand{}).has_value());
-  stop = true;
-  server.join();
+  rig.stopServing();
   EXPECT_EQ(fast.stats().replies, replies_before + 1);
   // the late version reply and two late state replies were drained before the request, not taken for its reply
   EXPECT_EQ(fast.stats().parser.frames, frames_before + 3 + 1);
