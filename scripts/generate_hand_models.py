@@ -21,8 +21,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 # --------------------------------------------------------------------------- tree
 class Joint:
-    def __init__(self, name, axis, lo, hi, damping=None, stiffness=None):
+    def __init__(self, name, axis, lo, hi, damping=None, stiffness=None, springref=None):
         self.name, self.axis, self.range, self.damping, self.stiffness = name, axis, (lo, hi), damping, stiffness
+        self.springref = springref  # the angle the joint's passive spring pulls to (default 0)
 
 
 class Geom:
@@ -139,6 +140,7 @@ class Hand:
         for j in b.joints:
             extra = ' damping="%.6g"' % j.damping if j.damping is not None else ""
             extra += ' stiffness="%.6g"' % j.stiffness if j.stiffness is not None else ""
+            extra += ' springref="%.6g"' % j.springref if j.springref is not None else ""
             out.append('%s  <joint name="%s" axis="%s" range="%s"%s/>' % (ind, j.name, fmt(j.axis), fmt(j.range), extra))
         for i, g in enumerate(b.geoms):
             attrs = 'name="%s_g%d" type="%s" mass="%.6g" %s' % (b.name, i, g.kind, g.mass, self._collision_attrs(finger))
@@ -473,6 +475,10 @@ def myo_muscles():
 
 
 WRIST_DAMPING, WRIST_STIFFNESS = 0.3, 3.0
+# A relaxed hand rests with its fingers slightly bent (the passive tissues pull the
+# middle and end joints to these angles, rad, not to straight): a fist is then
+# within the flexors' reach in the 0.2 s hold, and straightening is the extensors' work.
+FINGER_REST_PM, FINGER_REST_MD = 0.4, 0.3
 
 
 def myohand():
@@ -481,9 +487,11 @@ def myohand():
 
     def finger(n, base, lens, r):
         p, m_, d = lens
-        distal = Body("distph%d" % n, (0, 0, m_), joints=[Joint("md%d_flexion" % n, (1, 0, 0), *R["md%d_flexion" % n])],
+        distal = Body("distph%d" % n, (0, 0, m_), joints=[Joint("md%d_flexion" % n, (1, 0, 0), *R["md%d_flexion" % n],
+                                                                springref=FINGER_REST_MD)],
                       geoms=[capsule((0, 0, 0), (0, 0, d - r), r * 0.85, 0.004)], sites=[(["", "", "IF", "MF", "RF", "LF"][n] + "tip", (0, 0, d))])
-        middle = Body("midph%d" % n, (0, 0, p), joints=[Joint("pm%d_flexion" % n, (1, 0, 0), *R["pm%d_flexion" % n])],
+        middle = Body("midph%d" % n, (0, 0, p), joints=[Joint("pm%d_flexion" % n, (1, 0, 0), *R["pm%d_flexion" % n],
+                                                              springref=FINGER_REST_PM)],
                       geoms=[capsule((0, 0, 0), (0, 0, m_), r * 0.9, 0.006)], children=[distal])
         return Body("proxph%d" % n, base,
                     joints=[Joint("mcp%d_flexion" % n, (1, 0, 0), *R["mcp%d_flexion" % n]),
@@ -521,7 +529,7 @@ def myohand():
         acts.append('<muscle name="%s" tendon="%s_tendon" force="%g" lengthrange="%.6g %.6g" range="0.6 1.0" vmax="10"/>'
                     % (name, name, force, lo, hi))
     return Hand("myohand", forearm, "hand", acts,
-                'damping="0.05" armature="0.0005" stiffness="0.3" limited="true"',
+                'damping="0.025" armature="0.0005" stiffness="0.3" limited="true"',
                 tendons="\n".join(tendons) + "\n")
 
 

@@ -4,6 +4,7 @@
 // reached must pass the gesture's geometric check (config/gestures/<hand>.yaml).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 
 #include "modex/core/error.h"
@@ -20,9 +21,11 @@ namespace {
 struct HandCase {
   std::string hand;
   int transitions;  // quasi-static exploration
-  // how many of the six must pass their check: all on Allegro, XHAND and Shadow; MyoHand
-  // passes some, and which ones varies with the models (docs/gestures.md says why)
+  // how many of the six must pass their check: all on Allegro, XHAND and Shadow. On MyoHand
+  // the curl-and-extend gestures must pass; its touches (the thumb, caught by the fingers it
+  // crosses, ends up where it started from) pass or miss with the models: docs/gestures.md
   int must_pass;
+  std::vector<std::string> required = {};  // gestures that must pass in any case
 };
 
 void PrintTo(const HandCase& c, std::ostream* os) { *os << c.hand; }
@@ -56,6 +59,8 @@ TEST_P(GestureInSim, LibraryGesturesPassTheirChecks) {
     std::printf("[ gesture  ] %s %-14s %s  %s\n", c.hand.c_str(), g.name.c_str(), t.passed ? "pass" : "FAIL",
                 t.check.report.c_str());
     passed += t.passed;
+    const bool required = std::find(c.required.begin(), c.required.end(), g.name) != c.required.end();
+    if (required) EXPECT_TRUE(t.passed) << c.hand << " " << g.name << ": " << t.check.report;
     if (c.must_pass == 6) {
       EXPECT_TRUE(t.passed) << c.hand << " " << g.name << ": " << t.check.report;
       EXPECT_LE(t.result.final_cost, t.result.predicted_cost + 0.1) << "the prediction is far from the hand";
@@ -67,7 +72,7 @@ TEST_P(GestureInSim, LibraryGesturesPassTheirChecks) {
 
 INSTANTIATE_TEST_SUITE_P(Hands, GestureInSim,
                          ::testing::Values(HandCase{"allegro", 8000, 6}, HandCase{"xhand", 10000, 6},
-                                           HandCase{"shadow", 10000, 6}, HandCase{"myohand", 10000, 3}),
+                                           HandCase{"shadow", 10000, 6}, HandCase{"myohand", 10000, 4, {"thumbs_up", "call", "finger_gun"}}),
                          [](const auto& info) { return info.param.hand; });
 
 TEST(GestureChecks, MeasureWhatTheySay) {
@@ -94,3 +99,67 @@ TEST(GestureChecks, MeasureWhatTheySay) {
 }
 
 }  // namespace
+
+// A hand whose first step reaches a good pose and whose next two do not: the planner's
+// model error made the replans worse. The hand replies to an action it was sent before
+// with the pose that action gave then (a quasi-static hand).
+class WorseningHand : public plan::HandEnvironment {
+ public:
+  WorseningHand(torch::Tensor start, torch::Tensor good, torch::Tensor bad)
+      : state_(std::move(start)), good_(std::move(good)), bad_(std::move(bad)) {}
+  torch::Tensor observe() override { return state_.clone(); }
+  void apply(const torch::Tensor& action) override {
+    sent.push_back(action.clone());
+    const bool first = sent.size() == 1, repeat = sent.size() > 1 && torch::equal(action, sent.front());
+    state_ = first || repeat ? good_ : bad_;
+  }
+  std::vector<torch::Tensor> sent;
+
+ private:
+  torch::Tensor state_, good_, bad_;
+};
+
+TEST(GesturePlanner, ReturnsToTheBestObservedPoseWhenLaterStepsWereWorse) {
+  const HandDescription hand = loadHand("allegro");
+  const auto sim = SimModel::load(hand);
+  ExploreConfig e;
+  e.setting = Setting::kQuasiStatic;
+  e.transitions = 400;
+  e.seed = 3;
+  const TransitionSet data = explore(sim, e);
+  const plan::ModelSet models = modex::testing::trainSmallQuasiStaticModels(data, {32, 32});
+  const GestureConventions conventions = loadConventions(hand);
+  const GestureLibrary library = GestureLibrary::load(GestureLibrary::defaultPath("allegro"), "allegro");
+  const int S = data.state_dim;
+  auto row = [&](const std::vector<float>& v, int i) {
+    return torch::from_blob(const_cast<float*>(v.data()) + i * S, {S}, torch::kFloat32).clone();
+  };
+  const torch::Tensor start = row(data.states, 0);
+  ScriptCost cost(library.find("ok")->source, conventions, start);
+  // of two explored poses, the one the OK cost prefers is the good one
+  torch::Tensor good = row(data.next_states, 10), bad = row(data.next_states, 20);
+  if (cost.ofStates(good).item<double>() > cost.ofStates(bad).item<double>()) std::swap(good, bad);
+  ASSERT_LT(cost.ofStates(good).item<double>(), cost.ofStates(bad).item<double>());
+
+  GestureConfig cfg = GestureConfig::defaults("allegro");
+  cfg.planner.samples = 64;
+  cfg.planner.iterations = 2;
+  for (const bool return_to_best : {true, false}) {
+    cfg.return_to_best = return_to_best;
+    GesturePlanner planner(hand, models, cfg);
+    WorseningHand env(start, good, bad);
+    const GestureResult r = planner.realise(env, cost);
+    if (return_to_best) {
+      EXPECT_TRUE(r.returned_to_best);
+      ASSERT_EQ(r.steps, 4) << "three MPC steps, then the first step's action once more";
+      ASSERT_EQ(env.sent.size(), 4u);
+      EXPECT_TRUE(torch::equal(env.sent.back(), env.sent.front()));
+      EXPECT_TRUE(torch::equal(r.action, env.sent.front()));
+      EXPECT_NEAR(r.final_cost, cost.ofStates(good).item<double>(), 1e-6);
+    } else {
+      EXPECT_FALSE(r.returned_to_best);
+      EXPECT_EQ(r.steps, 3);
+      EXPECT_NEAR(r.final_cost, cost.ofStates(bad).item<double>(), 1e-6);
+    }
+  }
+}

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <fstream>
 
 #include "modex/core/error.h"
@@ -233,6 +234,14 @@ TEST(EvalReach, ATinyStudyWritesTheTableAndResumesWithoutRedoingCells) {
   EXPECT_EQ(status, 0);
   EXPECT_NE(second.find("all cells done"), std::string::npos) << second;
   EXPECT_EQ(second.find("episode"), std::string::npos) << "a resumed study must not redo finished cells";
+  // a kept model that was trained for another group (here: on other data) is trained again, not reused
+  std::remove((dir + "/cells/robotiq_quasi_static.csv").c_str());
+  std::string other = cmd;
+  other.replace(other.find("--transitions-qs 600"), 20, "--transitions-qs 700");
+  const std::string third = run(other, &status);
+  EXPECT_EQ(status, 0) << third;
+  EXPECT_NE(third.find("was trained on 600 transitions, this group explores 700"), std::string::npos) << third;
+  EXPECT_EQ(third.find("reusing " + dir), std::string::npos) << third;
 }
 
 TEST(EvalReach, BadInputIsRefusedBeforeAnyWork) {

@@ -22,5 +22,5 @@ gesture:
   indices: "0-thumb, 1-index finger, 2-middle finger, 3-ring finger, 4-little finger"
   frame: "forearm frame: z along the forearm and the straight fingers, -y the palm's side (fingers curl towards -y), +x the thumb's side"
   straight: "fingers: large z (fingertip_position[:, i, 2] up); thumb: large x (fingertip_position[:, 0, 0], out to the side)"
-  curled: "fingers: the tip close to the wrist joint, which is at (0, 0, 0.22): torch.norm(fingertip_position[:, i] - torch.tensor([0.0, 0.0, 0.22]), dim=-1) about 0.09 in a fist, 0.17 straight; small z alone is also had by flexing the wrist, which the distance to the wrist ignores"
+  curled: "fingers: the tip close to the wrist joint, which is at (0, 0, 0.22): torch.norm(fingertip_position[:, i] - torch.tensor([0.0, 0.0, 0.22]), dim=-1) about 0.06-0.08 in a fist, 0.17 straight; small z alone is also had by flexing the wrist, which the distance to the wrist ignores"
   finger_bases: [proximal_thumb, proxph2, proxph3, proxph4, proxph5]   # fingertips order

@@ -5,7 +5,7 @@
   <size nconmax="400" njmax="1600" nstack="1000000"/>
   <visual><global offwidth="800" offheight="800"/></visual>
   <default>
-    <joint solreflimit="0.004 1" damping="0.05" armature="0.0005" stiffness="0.3" limited="true"/>
+    <joint solreflimit="0.004 1" damping="0.025" armature="0.0005" stiffness="0.3" limited="true"/>
     <geom condim="3" friction="1 0.005 0.0001" solref="0.01 1" rgba="0.75 0.75 0.78 1"/>
     <site size="0.004" rgba="1 0.2 0.2 1"/>
   </default>
@@ -45,10 +45,10 @@
             <joint name="mcp2_abduction" axis="0 1 0" range="-0.2618 0.2618"/>
             <geom name="proxph2_g0" type="capsule" mass="0.012" contype="2" conaffinity="1021" fromto="0 0 0 0 0 0.0426" size="0.0085"/>
             <body name="midph2" pos="0 0 0.0426" quat="1 0 0 0">
-              <joint name="pm2_flexion" axis="1 0 0" range="0 1.5708"/>
+              <joint name="pm2_flexion" axis="1 0 0" range="0 1.5708" springref="0.4"/>
               <geom name="midph2_g0" type="capsule" mass="0.006" contype="2" conaffinity="1021" fromto="0 0 0 0 0 0.0251" size="0.00765"/>
               <body name="distph2" pos="0 0 0.0251" quat="1 0 0 0">
-                <joint name="md2_flexion" axis="1 0 0" range="0 1.5708"/>
+                <joint name="md2_flexion" axis="1 0 0" range="0 1.5708" springref="0.3"/>
                 <geom name="distph2_g0" type="capsule" mass="0.004" contype="2" conaffinity="1021" fromto="0 0 0 0 0 0.0096" size="0.007225"/>
                 <site name="IFtip" pos="0 0 0.0181"/>
               </body>
@@ -59,10 +59,10 @@
             <joint name="mcp3_abduction" axis="0 1 0" range="-0.2618 0.2618"/>
             <geom name="proxph3_g0" type="capsule" mass="0.012" contype="4" conaffinity="1019" fromto="0 0 0 0 0 0.047" size="0.0088"/>
             <body name="midph3" pos="0 0 0.047" quat="1 0 0 0">
-              <joint name="pm3_flexion" axis="1 0 0" range="0 1.5708"/>
+              <joint name="pm3_flexion" axis="1 0 0" range="0 1.5708" springref="0.4"/>
               <geom name="midph3_g0" type="capsule" mass="0.006" contype="4" conaffinity="1019" fromto="0 0 0 0 0 0.029" size="0.00792"/>
               <body name="distph3" pos="0 0 0.029" quat="1 0 0 0">
-                <joint name="md3_flexion" axis="1 0 0" range="0 1.5708"/>
+                <joint name="md3_flexion" axis="1 0 0" range="0 1.5708" springref="0.3"/>
                 <geom name="distph3_g0" type="capsule" mass="0.004" contype="4" conaffinity="1019" fromto="0 0 0 0 0 0.0102" size="0.00748"/>
                 <site name="MFtip" pos="0 0 0.019"/>
               </body>
@@ -73,10 +73,10 @@
             <joint name="mcp4_abduction" axis="0 1 0" range="-0.2618 0.2618"/>
             <geom name="proxph4_g0" type="capsule" mass="0.012" contype="8" conaffinity="1015" fromto="0 0 0 0 0 0.044" size="0.0082"/>
             <body name="midph4" pos="0 0 0.044" quat="1 0 0 0">
-              <joint name="pm4_flexion" axis="1 0 0" range="0 1.5708"/>
+              <joint name="pm4_flexion" axis="1 0 0" range="0 1.5708" springref="0.4"/>
               <geom name="midph4_g0" type="capsule" mass="0.006" contype="8" conaffinity="1015" fromto="0 0 0 0 0 0.028" size="0.00738"/>
               <body name="distph4" pos="0 0 0.028" quat="1 0 0 0">
-                <joint name="md4_flexion" axis="1 0 0" range="0 1.5708"/>
+                <joint name="md4_flexion" axis="1 0 0" range="0 1.5708" springref="0.3"/>
                 <geom name="distph4_g0" type="capsule" mass="0.004" contype="8" conaffinity="1015" fromto="0 0 0 0 0 0.0103" size="0.00697"/>
                 <site name="RFtip" pos="0 0 0.0185"/>
               </body>
@@ -87,10 +87,10 @@
             <joint name="mcp5_abduction" axis="0 1 0" range="-0.2618 0.2618"/>
             <geom name="proxph5_g0" type="capsule" mass="0.012" contype="16" conaffinity="1007" fromto="0 0 0 0 0 0.034" size="0.0075"/>
             <body name="midph5" pos="0 0 0.034" quat="1 0 0 0">
-              <joint name="pm5_flexion" axis="1 0 0" range="0 1.5708"/>
+              <joint name="pm5_flexion" axis="1 0 0" range="0 1.5708" springref="0.4"/>
               <geom name="midph5_g0" type="capsule" mass="0.006" contype="16" conaffinity="1007" fromto="0 0 0 0 0 0.02" size="0.00675"/>
               <body name="distph5" pos="0 0 0.02" quat="1 0 0 0">
-                <joint name="md5_flexion" axis="1 0 0" range="0 1.5708"/>
+                <joint name="md5_flexion" axis="1 0 0" range="0 1.5708" springref="0.3"/>
                 <geom name="distph5_g0" type="capsule" mass="0.004" contype="16" conaffinity="1007" fromto="0 0 0 0 0 0.0095" size="0.006375"/>
                 <site name="LFtip" pos="0 0 0.017"/>
               </body>

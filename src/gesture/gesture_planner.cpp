@@ -1,6 +1,7 @@
 #include "modex/gesture/gesture_planner.h"
 
 #include <chrono>
+#include <optional>
 
 #include "modex/core/error.h"
 
@@ -78,6 +79,13 @@ GestureResult GesturePlanner::realise(plan::HandEnvironment& env, ScriptCost& co
   GestureResult r;
   torch::Tensor state = env.observe();
   torch::Tensor offset;
+  struct Step {
+    double observed_cost;
+    torch::Tensor action, predicted;
+    double predicted_cost;
+  };
+  std::optional<Step> best;  // the executed step whose observed pose had the lowest cost
+  bool best_is_last = false;
   for (int step = 0; step < config_.mpc_steps; ++step) {
     if (stop && stop->load()) {
       r.stopped = true;
@@ -95,6 +103,18 @@ GestureResult GesturePlanner::realise(plan::HandEnvironment& env, ScriptCost& co
     ++r.steps;
     state = env.observe();
     if (config_.correct_offset) offset = state - raw;
+    const double observed = cost.ofStates(state).item<double>();
+    best_is_last = !best || observed < best->observed_cost;
+    if (best_is_last) best = Step{observed, r.action, r.predicted, r.predicted_cost};
+  }
+  if (config_.return_to_best && best && !best_is_last && !(stop && stop->load())) {
+    r.action = best->action;
+    r.predicted = best->predicted;
+    r.predicted_cost = best->predicted_cost;
+    env.apply(r.action);
+    ++r.steps;
+    r.returned_to_best = true;
+    state = env.observe();
   }
   r.final_state = state;
   r.final_cost = cost.ofStates(state).item<double>();

@@ -29,6 +29,21 @@ learn::TrainConfig trainConfigFrom(const Args& args, Setting setting);
 
 namespace {
 
+// A model kept from an earlier run is reused only if it says it was trained for this
+// group: on this version of the hand's MJCF (checkFor compares the CRC it records; a
+// model saved before models recorded it cannot be compared) and on data of this size.
+void checkTrainedForCell(const learn::InternalModel& model, std::size_t transitions, const std::string& where) {
+  const nlohmann::json& p = model.info().provenance;
+  if (!p.is_object() || !p.contains("hand_model_crc32")) {
+    throw Error(where + " records no version of the hand model it was trained on: it may be another hand's");
+  }
+  const long had = p.value("transitions", -1L);
+  if (had != static_cast<long>(transitions)) {
+    throw Error(where + " was trained on " + std::to_string(had) + " transitions, this group explores " +
+                std::to_string(transitions));
+  }
+}
+
 const char* kCsvHeader = "hand,setting,method,success_rate,reach_error_cm,planning_samples,ms_per_step,train_transitions,"
                          "episodes,authors_error_cm";
 
@@ -108,6 +123,7 @@ int runGroup(const Args& args, const std::string& hand_name, Setting setting, co
       try {
         model = std::make_shared<learn::InternalModel>(learn::loadModel(path.string()));
         model->checkFor(hand, kind, path.string());
+        checkTrainedForCell(*model, data.size(), path.string());
         std::printf("[%s] reusing %s\n", tag.c_str(), path.c_str());
       } catch (const Error& e) {
         std::printf("[%s] not reusing a model: %s\n", tag.c_str(), e.what());

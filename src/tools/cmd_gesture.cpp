@@ -94,6 +94,7 @@ int gestureCommand(const Args& args) {
   gesture::GestureConfig cfg = gesture::GestureConfig::defaults(hand.name);
   cfg.mpc_steps = static_cast<int>(args.number("steps", cfg.mpc_steps));
   cfg.correct_offset = args.get("correct-offset", "true") == "true";
+  cfg.return_to_best = args.get("return-to-best", "true") == "true";
   cfg.planner.iterations = static_cast<int>(args.number("iterations", cfg.planner.iterations));
   cfg.planner.samples = static_cast<int>(args.number("samples", cfg.planner.samples));
   gesture::GesturePlanner planner(hand, models, cfg);
@@ -101,9 +102,10 @@ int gestureCommand(const Args& args) {
   int passed = 0, checked = 0;
   for (const auto& g : gestures) {
     const gesture::GestureTrial t = gesture::tryGestureInSim(sim, planner, conventions, g, 1);
-    std::printf("gesture hand=%s name=%s passed=%s predicted_cost=%.4f final_cost=%.4f ms_per_step=%.1f\n",
+    std::printf("gesture hand=%s name=%s passed=%s predicted_cost=%.4f final_cost=%.4f steps=%d%s ms_per_step=%.1f\n",
                 hand.name.c_str(), g.name.c_str(), g.check ? (t.passed ? "1" : "0") : "- (no check)",
-                t.result.predicted_cost, t.result.final_cost, t.result.step_ms.back());
+                t.result.predicted_cost, t.result.final_cost, t.result.steps,
+                t.result.returned_to_best ? " (the last returned to the best)" : "", t.result.step_ms.back());
     if (g.check) {
       ++checked;
       passed += t.passed;

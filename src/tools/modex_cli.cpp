@@ -57,7 +57,7 @@ const char* kUsage =
     "                                reach error against planning samples and CEM iterations\n"
     "  gesture [--hand allegro] [--names ok,scissors|all] [--forward fm.modex --inverse im.modex | --transitions N]\n"
     "        [--text \"a request\" --llm-url URL --llm-model M [--llm-key-env OPENAI_API_KEY] [--save name]]\n"
-    "        [--library file.yaml] [--steps 3] [--bidirectional true] [--correct-offset true]\n"
+    "        [--library file.yaml] [--steps 3] [--bidirectional true] [--correct-offset true] [--return-to-best true]\n"
     "                                realise gestures in sim with the quasi-static model and check their geometry\n"
     "  gesture prompt [--hand H] [--request text]   the few-shot prompt an LLM is sent\n";
 

@@ -19,6 +19,10 @@ struct GestureConfig {
   // (observed - predicted fingertips) is added to the next step's predictions
   bool correct_offset = true;
   bool bidirectional = true;    // use the inverse model when there is one
+  // After the last step, when an earlier step's observed pose had the lower cost,
+  // execute that step's action once more: a quasi-static hand returns close to the
+  // pose it held then, while the model's errors can make later replans worse.
+  bool return_to_best = true;
   static GestureConfig defaults(const std::string& hand);
 };
 
@@ -29,6 +33,7 @@ struct GestureResult {
   double predicted_cost = 0;
   double final_cost = 0;         // the cost function on the observed state
   int steps = 0;
+  bool returned_to_best = false;  // the last step re-executed an earlier, better action
   bool stopped = false;
   std::vector<double> step_ms;
 };
