@@ -82,10 +82,10 @@ class Hand:
     """One hand: its body tree plus what only MuJoCo needs (actuators, tendons)."""
 
     def __init__(self, name, root, palm, actuators, joint_defaults, tendons="", options="",
-                 actuator_defaults=""):
+                 actuator_defaults="", self_collision=True):
         self.name, self.root, self.palm, self.actuators = name, root, palm, actuators
         self.joint_defaults, self.tendons, self.options = joint_defaults, tendons, options
-        self.actuator_defaults = actuator_defaults
+        self.actuator_defaults, self.self_collision = actuator_defaults, self_collision
 
     def bodies(self, body=None):
         body = body or self.root
@@ -123,16 +123,18 @@ class Hand:
         return "\n".join(l for l in out if l)
 
     # Collision groups: each finger has a bit of its own and collides with the
-    # other fingers and with objects (OBJECT_BIT), never with itself, the palm or
-    # the arm, whose overlapping primitive geoms would otherwise push apart at the
-    # joints. Palm and arm collide with objects only.
+    # other fingers (unless the hand has no self-collision) and with objects
+    # (OBJECT_BIT), never with itself, the palm or the arm, whose overlapping
+    # primitive geoms would otherwise push apart at the joints. Palm and arm
+    # collide with objects only.
     BASE_BIT, OBJECT_BIT, FINGER_BITS = 1 << 10, 1 << 11, (1 << 10) - 1
 
     def _collision_attrs(self, finger):
         if finger is None:
             return 'contype="%d" conaffinity="0"' % self.BASE_BIT
         bit = 1 << finger
-        return 'contype="%d" conaffinity="%d"' % (bit, (self.FINGER_BITS & ~bit))
+        others = self.FINGER_BITS & ~bit if self.self_collision else 0
+        return 'contype="%d" conaffinity="%d"' % (bit, others)
 
     def _mjcf_body(self, b, out, depth, finger):
         ind = "  " * depth
@@ -474,7 +476,12 @@ def myo_muscles():
     return m
 
 
-WRIST_DAMPING, WRIST_STIFFNESS = 0.3, 3.0
+WRIST_DAMPING, WRIST_STIFFNESS = 0.15, 3.0
+# Muscle activation and deactivation time constants (s), half of MuJoCo's defaults
+# (0.01, 0.04): activation is state the fingertips do not show, and what is left of
+# the previous hold's at the end of the next one makes the quasi-static hand depend on
+# where it started (`modex check` reports it: docs/hands.md).
+MUSCLE_TIMECONST = (0.005, 0.02)
 # A relaxed hand rests with its fingers slightly bent (the passive tissues pull the
 # middle and end joints to these angles, rad, not to straight): a fist is then
 # within the flexors' reach in the 0.2 s hold, and straightening is the extensors' work.
@@ -526,11 +533,15 @@ def myohand():
         # fixed-tendon length is linear in q: its range follows from the joint ranges
         lo = sum(min(c * R[j][0], c * R[j][1]) for j, c in arms.items())
         hi = sum(max(c * R[j][0], c * R[j][1]) for j, c in arms.items())
-        acts.append('<muscle name="%s" tendon="%s_tendon" force="%g" lengthrange="%.6g %.6g" range="0.6 1.0" vmax="10"/>'
-                    % (name, name, force, lo, hi))
+        acts.append('<muscle name="%s" tendon="%s_tendon" force="%g" lengthrange="%.6g %.6g" range="0.6 1.0" vmax="10" '
+                    'timeconst="%g %g"/>' % ((name, name, force, lo, hi) + MUSCLE_TIMECONST))
     return Hand("myohand", forearm, "hand", acts,
                 'damping="0.025" armature="0.0005" stiffness="0.3" limited="true"',
-                tendons="\n".join(tendons) + "\n")
+                tendons="\n".join(tendons) + "\n",
+                # as MyoSuite's MyoHand (its hand-task models have no collision geoms on the
+                # hand): a thumb caught on either side of the fingers it crosses would make the
+                # quasi-static pose depend on where it came from (docs/hands.md)
+                self_collision=False)
 
 
 HANDS = {"robotiq": robotiq, "allegro": allegro, "shadow": shadow, "myohand": myohand, "xhand": xhand}

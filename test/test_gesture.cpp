@@ -4,7 +4,6 @@
 // reached must pass the gesture's geometric check (config/gestures/<hand>.yaml).
 #include <gtest/gtest.h>
 
-#include <algorithm>
 #include <cstdio>
 
 #include "modex/core/error.h"
@@ -21,11 +20,6 @@ namespace {
 struct HandCase {
   std::string hand;
   int transitions;  // quasi-static exploration
-  // how many of the six must pass their check: all on Allegro, XHAND and Shadow. On MyoHand
-  // the curl-and-extend gestures must pass; its touches (the thumb, caught by the fingers it
-  // crosses, ends up where it started from) pass or miss with the models: docs/gestures.md
-  int must_pass;
-  std::vector<std::string> required = {};  // gestures that must pass in any case
 };
 
 void PrintTo(const HandCase& c, std::ostream* os) { *os << c.hand; }
@@ -53,26 +47,19 @@ TEST_P(GestureInSim, LibraryGesturesPassTheirChecks) {
   }
   ASSERT_EQ(library.exemplars().size(), 2u);
   GesturePlanner planner(hand, trainModels(sim, c.transitions), GestureConfig::defaults(c.hand));
-  int passed = 0;
   for (const auto& g : library.gestures()) {
     const GestureTrial t = tryGestureInSim(sim, planner, conventions, g, 1);
     std::printf("[ gesture  ] %s %-14s %s  %s\n", c.hand.c_str(), g.name.c_str(), t.passed ? "pass" : "FAIL",
                 t.check.report.c_str());
-    passed += t.passed;
-    const bool required = std::find(c.required.begin(), c.required.end(), g.name) != c.required.end();
-    if (required) EXPECT_TRUE(t.passed) << c.hand << " " << g.name << ": " << t.check.report;
-    if (c.must_pass == 6) {
-      EXPECT_TRUE(t.passed) << c.hand << " " << g.name << ": " << t.check.report;
-      EXPECT_LE(t.result.final_cost, t.result.predicted_cost + 0.1) << "the prediction is far from the hand";
-    }
+    EXPECT_TRUE(t.passed) << c.hand << " " << g.name << ": " << t.check.report;
+    EXPECT_LE(t.result.final_cost, t.result.predicted_cost + 0.1) << "the prediction is far from the hand";
     EXPECT_TRUE(torch::isfinite(t.result.final_state).all().item<bool>());
   }
-  EXPECT_GE(passed, c.must_pass) << c.hand;
 }
 
 INSTANTIATE_TEST_SUITE_P(Hands, GestureInSim,
-                         ::testing::Values(HandCase{"allegro", 8000, 6}, HandCase{"xhand", 10000, 6},
-                                           HandCase{"shadow", 10000, 6}, HandCase{"myohand", 10000, 4, {"thumbs_up", "call", "finger_gun"}}),
+                         ::testing::Values(HandCase{"allegro", 8000}, HandCase{"xhand", 10000}, HandCase{"shadow", 10000},
+                                           HandCase{"myohand", 10000}),
                          [](const auto& info) { return info.param.hand; });
 
 TEST(GestureChecks, MeasureWhatTheySay) {

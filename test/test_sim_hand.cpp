@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "modex/core/error.h"
+#include "modex/core/random_drive.h"
 #include "modex/core/sim_hand.h"
 
 using namespace modex;
@@ -146,4 +147,16 @@ TEST(SimHand, FingertipsAreInTheHandFrame) {
   hand.stepFrames(300);
   EXPECT_GT((hand.fingertips() - before).norm(), 0.02);
   for (int k = 0; k < 5; ++k) EXPECT_GT(hand.fingertips()[3 * k + 2], 0.2) << "fingers point along +z, beyond the wrist";
+}
+
+TEST(Settling, ReportsStartDependencePerFingertipAndItsMean) {
+  const auto model = SimModel::load(loadHand("robotiq"));
+  const SettlingReport r = measureSettling(model, 6);
+  ASSERT_EQ(r.start_dependence_per_tip.size(), 3);
+  EXPECT_TRUE(r.start_dependence_per_tip.allFinite());
+  EXPECT_NEAR(r.start_dependence_per_tip.mean(), r.start_dependence, 1e-12);
+  EXPECT_GE(r.start_dependence_per_tip.minCoeff(), 0.0);
+  // a position-servoed hand forgets where it started within its hold (docs/hands.md: 0.5 mm)
+  EXPECT_LT(r.start_dependence, 0.005);
+  EXPECT_LT(r.drift, 0.005);
 }

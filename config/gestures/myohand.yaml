@@ -17,9 +17,8 @@ gestures:
           '''
           # loss that forces the thumb to be straight
           loss1 = -fingertip_position[:,0,0]
-          # loss that forces the index, middle, ring and little fingers to curl: tips close to the wrist at (0, 0, 0.22);
-          # summed, not averaged, so that no finger is left out
-          loss2 = torch.norm(fingertip_position[:,1:] - torch.tensor([0.0, 0.0, 0.22]), dim=-1).sum(dim=-1)
+          # loss that forces the index, middle, ring and little fingers to curl: tips close to the wrist at (0, 0, 0.22)
+          loss2 = torch.norm(fingertip_position[:,1:] - torch.tensor([0.0, 0.0, 0.22]), dim=-1).mean(dim=-1)
           # combine the losses for all fingers
           loss = 1. * loss1 + 1. * loss2
           return loss
@@ -59,8 +58,8 @@ gestures:
           loss2 = -fingertip_position[:,1:3, 2].mean(dim=-1)
           # loss that forces the little finger to curl towards palm (small z: pulled towards the wrist instead, it takes the ring finger off the thumb)
           loss3 = fingertip_position[:,4, 2]
-          # combine the losses for all fingers: the touch counts four times (the thumb must cross the palm)
-          loss = 4. * loss1 + 1. * loss2 + 1. * loss3
+          # combine the losses for all fingers
+          loss = 1. * loss1 + 1. * loss2 + 1. * loss3
           return loss
   - name: rock_and_roll
     description: rock and roll
@@ -73,8 +72,8 @@ gestures:
           for myohand
           indices: 0-thumb, 1-index finger, 2-middle finger, 3-ring finger, 4-little finger
           '''
-          # loss that forces the tips of thumb and middle finger to be close together (the ring finger follows the middle)
-          loss1 = torch.norm(fingertip_position[:,0] - fingertip_position[:,2], dim=-1)
+          # loss that forces the tips of thumb, middle finger and ring finger to be close together
+          loss1 = (torch.norm(fingertip_position[:,0] - fingertip_position[:,2], dim=-1) + torch.norm(fingertip_position[:,0] - fingertip_position[:,3], dim=-1)) / 2
           # loss that forces the index finger and little finger to be straight
           loss2 = -(fingertip_position[:,1, 2] + fingertip_position[:,4, 2])/2
           # combine the losses for all fingers

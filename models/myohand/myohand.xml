@@ -20,22 +20,22 @@
     <body name="forearm" pos="0 0 0" quat="1 0 0 0">
       <geom name="forearm_g0" type="capsule" mass="1" contype="1024" conaffinity="0" fromto="0 0 0 0 0 0.13" size="0.03"/>
       <body name="radius" pos="0 0 0.2" quat="1 0 0 0">
-        <joint name="pro_sup" axis="0 0 1" range="-1.5708 1.5708" damping="0.3" stiffness="3"/>
+        <joint name="pro_sup" axis="0 0 1" range="-1.5708 1.5708" damping="0.15" stiffness="3"/>
         <geom name="radius_g0" type="capsule" mass="0.3" contype="1024" conaffinity="0" fromto="0 0 -0.06 0 0 0" size="0.022"/>
         <body name="hand" pos="0 0 0.02" quat="1 0 0 0">
-          <joint name="deviation" axis="0 1 0" range="-0.1745 0.4363" damping="0.3" stiffness="3"/>
-          <joint name="flexion" axis="1 0 0" range="-0.7854 0.7854" damping="0.3" stiffness="3"/>
+          <joint name="deviation" axis="0 1 0" range="-0.1745 0.4363" damping="0.15" stiffness="3"/>
+          <joint name="flexion" axis="1 0 0" range="-0.7854 0.7854" damping="0.15" stiffness="3"/>
           <geom name="hand_g0" type="box" mass="0.35" contype="1024" conaffinity="0" pos="-0.004 0 0.045" size="0.034 0.011 0.042"/>
           <body name="firstmc" pos="0.022 -0.012 0.012" quat="0.939373 -0 -0.342898 -0">
             <joint name="cmc_abduction" axis="0 -1 0" range="-0.5 0.78"/>
             <joint name="cmc_flexion" axis="-1 0 0" range="-0.78 0.7"/>
-            <geom name="firstmc_g0" type="capsule" mass="0.02" contype="1" conaffinity="1022" fromto="0 0 0 0 0 0.045" size="0.011"/>
+            <geom name="firstmc_g0" type="capsule" mass="0.02" contype="1" conaffinity="0" fromto="0 0 0 0 0 0.045" size="0.011"/>
             <body name="proximal_thumb" pos="0 0 0.045" quat="1 0 0 0">
               <joint name="mp_flexion" axis="-1 0 0" range="-0.7854 0.6981"/>
-              <geom name="proximal_thumb_g0" type="capsule" mass="0.012" contype="1" conaffinity="1022" fromto="0 0 0 0 0 0.032" size="0.009"/>
+              <geom name="proximal_thumb_g0" type="capsule" mass="0.012" contype="1" conaffinity="0" fromto="0 0 0 0 0 0.032" size="0.009"/>
               <body name="distal_thumb" pos="0 0 0.032" quat="1 0 0 0">
                 <joint name="ip_flexion" axis="-1 0 0" range="-1.309 0.4363"/>
-                <geom name="distal_thumb_g0" type="capsule" mass="0.006" contype="1" conaffinity="1022" fromto="0 0 0 0 0 0.016" size="0.008"/>
+                <geom name="distal_thumb_g0" type="capsule" mass="0.006" contype="1" conaffinity="0" fromto="0 0 0 0 0 0.016" size="0.008"/>
                 <site name="THtip" pos="0 0 0.025"/>
               </body>
             </body>
@@ -43,13 +43,13 @@
           <body name="proxph2" pos="0.022 0 0.085" quat="1 0 0 0">
             <joint name="mcp2_flexion" axis="1 0 0" range="0 1.5708"/>
             <joint name="mcp2_abduction" axis="0 1 0" range="-0.2618 0.2618"/>
-            <geom name="proxph2_g0" type="capsule" mass="0.012" contype="2" conaffinity="1021" fromto="0 0 0 0 0 0.0426" size="0.0085"/>
+            <geom name="proxph2_g0" type="capsule" mass="0.012" contype="2" conaffinity="0" fromto="0 0 0 0 0 0.0426" size="0.0085"/>
             <body name="midph2" pos="0 0 0.0426" quat="1 0 0 0">
               <joint name="pm2_flexion" axis="1 0 0" range="0 1.5708" springref="0.4"/>
-              <geom name="midph2_g0" type="capsule" mass="0.006" contype="2" conaffinity="1021" fromto="0 0 0 0 0 0.0251" size="0.00765"/>
+              <geom name="midph2_g0" type="capsule" mass="0.006" contype="2" conaffinity="0" fromto="0 0 0 0 0 0.0251" size="0.00765"/>
               <body name="distph2" pos="0 0 0.0251" quat="1 0 0 0">
                 <joint name="md2_flexion" axis="1 0 0" range="0 1.5708" springref="0.3"/>
-                <geom name="distph2_g0" type="capsule" mass="0.004" contype="2" conaffinity="1021" fromto="0 0 0 0 0 0.0096" size="0.007225"/>
+                <geom name="distph2_g0" type="capsule" mass="0.004" contype="2" conaffinity="0" fromto="0 0 0 0 0 0.0096" size="0.007225"/>
                 <site name="IFtip" pos="0 0 0.0181"/>
               </body>
             </body>
@@ -57,13 +57,13 @@
           <body name="proxph3" pos="0.004 0 0.088" quat="1 0 0 0">
             <joint name="mcp3_flexion" axis="1 0 0" range="0 1.5708"/>
             <joint name="mcp3_abduction" axis="0 1 0" range="-0.2618 0.2618"/>
-            <geom name="proxph3_g0" type="capsule" mass="0.012" contype="4" conaffinity="1019" fromto="0 0 0 0 0 0.047" size="0.0088"/>
+            <geom name="proxph3_g0" type="capsule" mass="0.012" contype="4" conaffinity="0" fromto="0 0 0 0 0 0.047" size="0.0088"/>
             <body name="midph3" pos="0 0 0.047" quat="1 0 0 0">
               <joint name="pm3_flexion" axis="1 0 0" range="0 1.5708" springref="0.4"/>
-              <geom name="midph3_g0" type="capsule" mass="0.006" contype="4" conaffinity="1019" fromto="0 0 0 0 0 0.029" size="0.00792"/>
+              <geom name="midph3_g0" type="capsule" mass="0.006" contype="4" conaffinity="0" fromto="0 0 0 0 0 0.029" size="0.00792"/>
               <body name="distph3" pos="0 0 0.029" quat="1 0 0 0">
                 <joint name="md3_flexion" axis="1 0 0" range="0 1.5708" springref="0.3"/>
-                <geom name="distph3_g0" type="capsule" mass="0.004" contype="4" conaffinity="1019" fromto="0 0 0 0 0 0.0102" size="0.00748"/>
+                <geom name="distph3_g0" type="capsule" mass="0.004" contype="4" conaffinity="0" fromto="0 0 0 0 0 0.0102" size="0.00748"/>
                 <site name="MFtip" pos="0 0 0.019"/>
               </body>
             </body>
@@ -71,13 +71,13 @@
           <body name="proxph4" pos="-0.014 0 0.084" quat="1 0 0 0">
             <joint name="mcp4_flexion" axis="1 0 0" range="0 1.5708"/>
             <joint name="mcp4_abduction" axis="0 1 0" range="-0.2618 0.2618"/>
-            <geom name="proxph4_g0" type="capsule" mass="0.012" contype="8" conaffinity="1015" fromto="0 0 0 0 0 0.044" size="0.0082"/>
+            <geom name="proxph4_g0" type="capsule" mass="0.012" contype="8" conaffinity="0" fromto="0 0 0 0 0 0.044" size="0.0082"/>
             <body name="midph4" pos="0 0 0.044" quat="1 0 0 0">
               <joint name="pm4_flexion" axis="1 0 0" range="0 1.5708" springref="0.4"/>
-              <geom name="midph4_g0" type="capsule" mass="0.006" contype="8" conaffinity="1015" fromto="0 0 0 0 0 0.028" size="0.00738"/>
+              <geom name="midph4_g0" type="capsule" mass="0.006" contype="8" conaffinity="0" fromto="0 0 0 0 0 0.028" size="0.00738"/>
               <body name="distph4" pos="0 0 0.028" quat="1 0 0 0">
                 <joint name="md4_flexion" axis="1 0 0" range="0 1.5708" springref="0.3"/>
-                <geom name="distph4_g0" type="capsule" mass="0.004" contype="8" conaffinity="1015" fromto="0 0 0 0 0 0.0103" size="0.00697"/>
+                <geom name="distph4_g0" type="capsule" mass="0.004" contype="8" conaffinity="0" fromto="0 0 0 0 0 0.0103" size="0.00697"/>
                 <site name="RFtip" pos="0 0 0.0185"/>
               </body>
             </body>
@@ -85,13 +85,13 @@
           <body name="proxph5" pos="-0.03 0 0.076" quat="1 0 0 0">
             <joint name="mcp5_flexion" axis="1 0 0" range="0 1.5708"/>
             <joint name="mcp5_abduction" axis="0 1 0" range="-0.2618 0.2618"/>
-            <geom name="proxph5_g0" type="capsule" mass="0.012" contype="16" conaffinity="1007" fromto="0 0 0 0 0 0.034" size="0.0075"/>
+            <geom name="proxph5_g0" type="capsule" mass="0.012" contype="16" conaffinity="0" fromto="0 0 0 0 0 0.034" size="0.0075"/>
             <body name="midph5" pos="0 0 0.034" quat="1 0 0 0">
               <joint name="pm5_flexion" axis="1 0 0" range="0 1.5708" springref="0.4"/>
-              <geom name="midph5_g0" type="capsule" mass="0.006" contype="16" conaffinity="1007" fromto="0 0 0 0 0 0.02" size="0.00675"/>
+              <geom name="midph5_g0" type="capsule" mass="0.006" contype="16" conaffinity="0" fromto="0 0 0 0 0 0.02" size="0.00675"/>
               <body name="distph5" pos="0 0 0.02" quat="1 0 0 0">
                 <joint name="md5_flexion" axis="1 0 0" range="0 1.5708" springref="0.3"/>
-                <geom name="distph5_g0" type="capsule" mass="0.004" contype="16" conaffinity="1007" fromto="0 0 0 0 0 0.0095" size="0.006375"/>
+                <geom name="distph5_g0" type="capsule" mass="0.004" contype="16" conaffinity="0" fromto="0 0 0 0 0 0.0095" size="0.006375"/>
                 <site name="LFtip" pos="0 0 0.017"/>
               </body>
             </body>
@@ -142,44 +142,44 @@
     <fixed name="UI_UB5_tendon"><joint joint="mcp5_abduction" coef="-0.008"/><joint joint="mcp5_flexion" coef="-0.004"/><joint joint="pm5_flexion" coef="0.002"/><joint joint="md5_flexion" coef="0.001"/></fixed>
   </tendon>
   <actuator>
-    <muscle name="ECRL" tendon="ECRL_tendon" force="304" lengthrange="-0.0137878 0.0111698" range="0.6 1.0" vmax="10"/>
-    <muscle name="ECRB" tendon="ECRB_tendon" force="100" lengthrange="-0.0131771 0.0118681" range="0.6 1.0" vmax="10"/>
-    <muscle name="ECU" tendon="ECU_tendon" force="93" lengthrange="-0.0080282 0.0106462" range="0.6 1.0" vmax="10"/>
-    <muscle name="FCR" tendon="FCR_tendon" force="74" lengthrange="-0.0136134 0.0120426" range="0.6 1.0" vmax="10"/>
-    <muscle name="FCU" tendon="FCU_tendon" force="129" lengthrange="-0.0130896 0.0162312" range="0.6 1.0" vmax="10"/>
-    <muscle name="PL" tendon="PL_tendon" force="26" lengthrange="-0.0125664 0.0125664" range="0.6 1.0" vmax="10"/>
-    <muscle name="PT" tendon="PT_tendon" force="557" lengthrange="-0.015708 0.015708" range="0.6 1.0" vmax="10"/>
-    <muscle name="PQ" tendon="PQ_tendon" force="284" lengthrange="-0.0125664 0.0125664" range="0.6 1.0" vmax="10"/>
-    <muscle name="FDS2" tendon="FDS2_tendon" force="62" lengthrange="-0.031416 0.0047124" range="0.6 1.0" vmax="10"/>
-    <muscle name="FDS3" tendon="FDS3_tendon" force="150" lengthrange="-0.031416 0.0047124" range="0.6 1.0" vmax="10"/>
-    <muscle name="FDS4" tendon="FDS4_tendon" force="124" lengthrange="-0.031416 0.0047124" range="0.6 1.0" vmax="10"/>
-    <muscle name="FDS5" tendon="FDS5_tendon" force="75" lengthrange="-0.031416 0.0047124" range="0.6 1.0" vmax="10"/>
-    <muscle name="FDP2" tendon="FDP2_tendon" force="96" lengthrange="-0.035343 0.003927" range="0.6 1.0" vmax="10"/>
-    <muscle name="FDP3" tendon="FDP3_tendon" force="147" lengthrange="-0.035343 0.003927" range="0.6 1.0" vmax="10"/>
-    <muscle name="FDP4" tendon="FDP4_tendon" force="118" lengthrange="-0.035343 0.003927" range="0.6 1.0" vmax="10"/>
-    <muscle name="FDP5" tendon="FDP5_tendon" force="109" lengthrange="-0.035343 0.003927" range="0.6 1.0" vmax="10"/>
-    <muscle name="EDC2" tendon="EDC2_tendon" force="39" lengthrange="-0.0047124 0.0329868" range="0.6 1.0" vmax="10"/>
-    <muscle name="EDC3" tendon="EDC3_tendon" force="109" lengthrange="-0.0047124 0.0329868" range="0.6 1.0" vmax="10"/>
-    <muscle name="EDC4" tendon="EDC4_tendon" force="89" lengthrange="-0.0047124 0.0329868" range="0.6 1.0" vmax="10"/>
-    <muscle name="EDC5" tendon="EDC5_tendon" force="48" lengthrange="-0.0047124 0.0329868" range="0.6 1.0" vmax="10"/>
-    <muscle name="EDM" tendon="EDM_tendon" force="46" lengthrange="0 0.0282744" range="0.6 1.0" vmax="10"/>
-    <muscle name="EIP" tendon="EIP_tendon" force="47" lengthrange="0 0.0282744" range="0.6 1.0" vmax="10"/>
-    <muscle name="EPL" tendon="EPL_tendon" force="88" lengthrange="-0.0219588 0.0155442" range="0.6 1.0" vmax="10"/>
-    <muscle name="EPB" tendon="EPB_tendon" force="46" lengthrange="-0.0156432 0.0131848" range="0.6 1.0" vmax="10"/>
-    <muscle name="FPL" tendon="FPL_tendon" force="201" lengthrange="-0.0117026 0.0180372" range="0.6 1.0" vmax="10"/>
-    <muscle name="APL" tendon="APL_tendon" force="116" lengthrange="-0.0154032 0.0184432" range="0.6 1.0" vmax="10"/>
-    <muscle name="OP" tendon="OP_tendon" force="61" lengthrange="-0.0114 0.01404" range="0.6 1.0" vmax="10"/>
-    <muscle name="RI2" tendon="RI2_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
-    <muscle name="LU_RB2" tendon="LU_RB2_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.6 1.0" vmax="10"/>
-    <muscle name="UI_UB2" tendon="UI_UB2_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
-    <muscle name="RI3" tendon="RI3_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
-    <muscle name="LU_RB3" tendon="LU_RB3_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.6 1.0" vmax="10"/>
-    <muscle name="UI_UB3" tendon="UI_UB3_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
-    <muscle name="RI4" tendon="RI4_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
-    <muscle name="LU_RB4" tendon="LU_RB4_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.6 1.0" vmax="10"/>
-    <muscle name="UI_UB4" tendon="UI_UB4_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
-    <muscle name="RI5" tendon="RI5_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
-    <muscle name="LU_RB5" tendon="LU_RB5_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.6 1.0" vmax="10"/>
-    <muscle name="UI_UB5" tendon="UI_UB5_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10"/>
+    <muscle name="ECRL" tendon="ECRL_tendon" force="304" lengthrange="-0.0137878 0.0111698" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="ECRB" tendon="ECRB_tendon" force="100" lengthrange="-0.0131771 0.0118681" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="ECU" tendon="ECU_tendon" force="93" lengthrange="-0.0080282 0.0106462" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="FCR" tendon="FCR_tendon" force="74" lengthrange="-0.0136134 0.0120426" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="FCU" tendon="FCU_tendon" force="129" lengthrange="-0.0130896 0.0162312" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="PL" tendon="PL_tendon" force="26" lengthrange="-0.0125664 0.0125664" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="PT" tendon="PT_tendon" force="557" lengthrange="-0.015708 0.015708" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="PQ" tendon="PQ_tendon" force="284" lengthrange="-0.0125664 0.0125664" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="FDS2" tendon="FDS2_tendon" force="62" lengthrange="-0.031416 0.0047124" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="FDS3" tendon="FDS3_tendon" force="150" lengthrange="-0.031416 0.0047124" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="FDS4" tendon="FDS4_tendon" force="124" lengthrange="-0.031416 0.0047124" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="FDS5" tendon="FDS5_tendon" force="75" lengthrange="-0.031416 0.0047124" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="FDP2" tendon="FDP2_tendon" force="96" lengthrange="-0.035343 0.003927" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="FDP3" tendon="FDP3_tendon" force="147" lengthrange="-0.035343 0.003927" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="FDP4" tendon="FDP4_tendon" force="118" lengthrange="-0.035343 0.003927" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="FDP5" tendon="FDP5_tendon" force="109" lengthrange="-0.035343 0.003927" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="EDC2" tendon="EDC2_tendon" force="39" lengthrange="-0.0047124 0.0329868" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="EDC3" tendon="EDC3_tendon" force="109" lengthrange="-0.0047124 0.0329868" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="EDC4" tendon="EDC4_tendon" force="89" lengthrange="-0.0047124 0.0329868" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="EDC5" tendon="EDC5_tendon" force="48" lengthrange="-0.0047124 0.0329868" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="EDM" tendon="EDM_tendon" force="46" lengthrange="0 0.0282744" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="EIP" tendon="EIP_tendon" force="47" lengthrange="0 0.0282744" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="EPL" tendon="EPL_tendon" force="88" lengthrange="-0.0219588 0.0155442" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="EPB" tendon="EPB_tendon" force="46" lengthrange="-0.0156432 0.0131848" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="FPL" tendon="FPL_tendon" force="201" lengthrange="-0.0117026 0.0180372" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="APL" tendon="APL_tendon" force="116" lengthrange="-0.0154032 0.0184432" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="OP" tendon="OP_tendon" force="61" lengthrange="-0.0114 0.01404" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="RI2" tendon="RI2_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="LU_RB2" tendon="LU_RB2_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="UI_UB2" tendon="UI_UB2_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="RI3" tendon="RI3_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="LU_RB3" tendon="LU_RB3_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="UI_UB3" tendon="UI_UB3_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="RI4" tendon="RI4_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="LU_RB4" tendon="LU_RB4_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="UI_UB4" tendon="UI_UB4_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="RI5" tendon="RI5_tendon" force="70" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="LU_RB5" tendon="LU_RB5_tendon" force="50" lengthrange="-0.0099484 0.0083776" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
+    <muscle name="UI_UB5" tendon="UI_UB5_tendon" force="60" lengthrange="-0.0083776 0.0068068" range="0.6 1.0" vmax="10" timeconst="0.005 0.02"/>
   </actuator>
 </mujoco>

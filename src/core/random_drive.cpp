@@ -57,6 +57,7 @@ SettlingReport measureSettling(const std::shared_ptr<const SimModel>& model, int
     return (p - q).reshaped(3, fingers).colwise().norm().mean();
   };
   SettlingReport r;
+  r.start_dependence_per_tip = Eigen::VectorXd::Zero(fingers);
   for (int i = 0; i < samples; ++i) {
     const Eigen::VectorXd action = a.randomAction();
     b.setAction(b.randomAction());  // b starts somewhere else
@@ -66,7 +67,9 @@ SettlingReport measureSettling(const std::shared_ptr<const SimModel>& model, int
     a.stepFrames(frames);
     b.stepFrames(frames);
     const Eigen::VectorXd settled = a.fingertips();
-    r.start_dependence += tipDistance(settled, b.fingertips()) / samples;
+    const Eigen::VectorXd apart = (settled - b.fingertips()).reshaped(3, fingers).colwise().norm().transpose();
+    r.start_dependence_per_tip += apart / samples;
+    r.start_dependence += apart.mean() / samples;
     a.stepFrames(4 * frames);
     r.drift += tipDistance(a.fingertips(), settled) / samples;
   }

@@ -93,6 +93,11 @@ int check(const Args& args) {
   const SettlingReport settle = measureSettling(hand.model().shared_from_this());
   std::printf("  quasi-static hold (%d frames): tips drift %.1f mm after it, start dependence %.1f mm\n",
               hand.description().skip_frames_quasi_static, 1000 * settle.drift, 1000 * settle.start_dependence);
+  std::printf("  start dependence per fingertip (mm):");
+  for (int k = 0; k < settle.start_dependence_per_tip.size(); ++k) {
+    std::printf(" %s %.1f", hand.description().fingertips[k].c_str(), 1000 * settle.start_dependence_per_tip[k]);
+  }
+  std::printf("\n");
   // how far each finger bends under random actions: what gesture checks can ask of this hand
   try {
     const gesture::GestureConventions conventions = gesture::loadConventions(hand.description());

@@ -29,6 +29,7 @@ RandomDriveReport driveRandomly(SimHand& hand, Setting setting, double sim_secon
 struct SettlingReport {
   double drift = 0;
   double start_dependence = 0;
+  Eigen::VectorXd start_dependence_per_tip;  // [fingertips], the same per fingertip
 };
 SettlingReport measureSettling(const std::shared_ptr<const SimModel>& model, int samples = 40);
 
