@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 
 #include "modex/core/error.h"
@@ -242,6 +243,28 @@ TEST(EvalReach, ATinyStudyWritesTheTableAndResumesWithoutRedoingCells) {
   EXPECT_EQ(status, 0) << third;
   EXPECT_NE(third.find("was trained on 600 transitions, this group explores 700"), std::string::npos) << third;
   EXPECT_EQ(third.find("reusing " + dir), std::string::npos) << third;
+
+  // the planning-budget ablation on the study's models: one row per budget point
+  const std::string ablation = std::string(MODEX_CLI) + " eval ablation --out " + dir +
+                               " --hand robotiq --setting quasi_static --methods fm_cem --episodes 1";
+  const std::string abl = run(ablation, &status);
+  ASSERT_EQ(status, 0) << abl;
+  std::ifstream abl_csv(dir + "/ablation_budget_robotiq_quasi_static.csv");
+  std::string line;
+  int rows = -1;  // the header
+  while (std::getline(abl_csv, line)) rows += !line.empty();
+  EXPECT_EQ(rows, 9) << "5 sample counts and 4 iteration counts";
+  // it refuses another hand's models under this hand's name, saying whose they are
+  for (const char* kind : {"forward", "inverse"}) {
+    std::filesystem::copy_file(dir + "/models/robotiq_quasi_static_" + kind + ".modex",
+                               dir + "/models/allegro_quasi_static_" + kind + ".modex",
+                               std::filesystem::copy_options::overwrite_existing);
+  }
+  const std::string wrong = run(std::string(MODEX_CLI) + " eval ablation --out " + dir +
+                                    " --hand allegro --setting quasi_static --methods fm_cem --episodes 1",
+                                &status);
+  EXPECT_NE(status, 0) << wrong;
+  EXPECT_NE(wrong.find("is a model of hand 'robotiq', not 'allegro'"), std::string::npos) << wrong;
 }
 
 TEST(EvalReach, BadInputIsRefusedBeforeAnyWork) {

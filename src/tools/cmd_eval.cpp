@@ -278,8 +278,9 @@ int evalAblation(const Args& args) {
   for (auto kind : {learn::ModelKind::kForward, learn::ModelKind::kInverse}) {
     const fs::path path = out / "models" / (tag + "_" + learn::modelKindName(kind) + ".modex");
     if (!fs::exists(path)) throw Error("no model " + path.string() + ": run `modex eval reach` for this hand first");
-    (kind == learn::ModelKind::kForward ? models.forward : models.inverse) =
-        std::make_shared<learn::InternalModel>(learn::loadModel(path.string()));
+    auto model = std::make_shared<learn::InternalModel>(learn::loadModel(path.string()));
+    model->checkFor(hand, kind, path.string());  // refuses a model of another version of the hand
+    (kind == learn::ModelKind::kForward ? models.forward : models.inverse) = model;
   }
   const bool qs = setting == Setting::kQuasiStatic;
   ExploreConfig e;
