@@ -53,8 +53,8 @@ SettlingReport measureSettling(const std::shared_ptr<const SimModel>& model, int
   a.reset(1);
   b.reset(2);
   const int frames = model->description().skip_frames_quasi_static, fingers = model->description().state_dim / 3;
-  auto tipDistance = [&](const Eigen::VectorXd& p, const Eigen::VectorXd& q) {
-    return (p - q).reshaped(3, fingers).colwise().norm().mean();
+  auto tipDistances = [&](const Eigen::VectorXd& p, const Eigen::VectorXd& q) -> Eigen::VectorXd {
+    return (p - q).reshaped(3, fingers).colwise().norm().transpose();
   };
   SettlingReport r;
   r.start_dependence_per_tip = Eigen::VectorXd::Zero(fingers);
@@ -67,12 +67,11 @@ SettlingReport measureSettling(const std::shared_ptr<const SimModel>& model, int
     a.stepFrames(frames);
     b.stepFrames(frames);
     const Eigen::VectorXd settled = a.fingertips();
-    const Eigen::VectorXd apart = (settled - b.fingertips()).reshaped(3, fingers).colwise().norm().transpose();
-    r.start_dependence_per_tip += apart / samples;
-    r.start_dependence += apart.mean() / samples;
+    r.start_dependence_per_tip += tipDistances(settled, b.fingertips()) / samples;
     a.stepFrames(4 * frames);
-    r.drift += tipDistance(a.fingertips(), settled) / samples;
+    r.drift += tipDistances(a.fingertips(), settled).mean() / samples;
   }
+  r.start_dependence = r.start_dependence_per_tip.mean();
   return r;
 }
 
