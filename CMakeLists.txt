@@ -23,9 +23,10 @@ find_package(CURL REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SECCOMP REQUIRED IMPORTED_TARGET libseccomp)  # the cost sandbox's system-call filter
 
-add_message_files(FILES HandState.msg HandCommand.msg Transition.msg TrainProgress.msg ObjectState.msg)
+add_message_files(FILES HandState.msg HandCommand.msg Transition.msg TrainProgress.msg ObjectState.msg
+  InHandObjectState.msg)
 add_service_files(FILES GetHandInfo.srv ResetHand.srv StepHand.srv SetActuatorFault.srv
-  TrainModel.srv FineTuneModel.srv PlanReach.srv Reach.srv Gesture.srv)
+  TrainModel.srv FineTuneModel.srv PlanReach.srv Reach.srv Gesture.srv SetInHandGoal.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs)
 
 catkin_package(
@@ -50,6 +51,8 @@ target_compile_definitions(modex_core PRIVATE MODEX_SOURCE_DIR="${PROJECT_SOURCE
 target_compile_options(modex_core PRIVATE -Wall -Wextra)
 # in-hand reorientation (issue 14): scenes and environment
 target_sources(modex_core PRIVATE src/core/inhand.cpp)
+# the in-hand scene behind the hand interface (sim_hand_node ~scene)
+target_sources(modex_core PRIVATE src/core/inhand_sim.cpp)
 
 # --- learning: the networks (libtorch). Few translation units include torch: they build slowly ---
 add_library(modex_learn
@@ -158,6 +161,8 @@ if(CATKIN_ENABLE_TESTING)
   # in-hand reorientation (issue 14)
   catkin_add_gtest(test_inhand test/test_inhand.cpp)
   target_link_libraries(test_inhand modex_core gtest_main)
+  catkin_add_gtest(test_inhand_sim test/test_inhand_sim.cpp)
+  target_link_libraries(test_inhand_sim modex_core gtest_main)
   catkin_add_gtest(test_learn test/test_learn.cpp)
   target_link_libraries(test_learn modex_learn modex_ros gtest_main)
   target_compile_definitions(test_learn PRIVATE MODEX_CLI="$<TARGET_FILE:modex_cli>")
@@ -193,6 +198,10 @@ if(CATKIN_ENABLE_TESTING)
 
   add_rostest_gtest(test_sim_hand_node test/sim_hand_node.test test/test_sim_hand_node.cpp)
   target_link_libraries(test_sim_hand_node modex_ros ${GTEST_LIBRARIES})
+  # the in-hand scene through ROS (issue 14 item 5)
+  add_rostest_gtest(test_inhand_sim_node test/inhand_sim.test test/test_inhand_sim_node.cpp)
+  target_link_libraries(test_inhand_sim_node modex_ros ${GTEST_LIBRARIES})
+  add_dependencies(test_inhand_sim_node sim_hand_node)
   add_rostest_gtest(test_planner_node test/planner_node.test test/test_planner_node.cpp)
   target_link_libraries(test_planner_node modex_ros modex_plan modex_gesture ${GTEST_LIBRARIES})
   add_rostest_gtest(test_pipeline test/pipeline.test test/test_pipeline.cpp)
