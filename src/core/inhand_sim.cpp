@@ -1,8 +1,10 @@
 #include "modex/core/inhand_sim.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "modex/core/error.h"
+#include "modex/core/input_checks.h"
 
 namespace modex {
 
@@ -59,8 +61,20 @@ bool InHandSim::reset(std::uint64_t seed, const std::string& variant, const Eige
                       std::string* reason) {
   // Everything is checked before the episode is touched.
   if (goal && !checkUnitQuaternion(*goal, reason)) return false;
+  if (!variant.empty()) {
+    const auto known = env_.task().variantNames();
+    if (std::find(known.begin(), known.end(), variant) == known.end()) {
+      // quoted and cut: a request's text may be long or binary
+      std::string list;
+      for (const auto& n : known) list += (list.empty() ? "" : ", ") + n;
+      if (reason) {
+        *reason = "unknown object variant " + quotedValue(variant) + " for in-hand task '" + env_.task().name +
+                  "' (known: " + list + ")";
+      }
+      return false;
+    }
+  }
   try {
-    if (!variant.empty()) inhandTable(root_).variant(env_.task(), variant);
     env_.reset(seed, variant);
   } catch (const Error& e) {
     if (reason) *reason = e.what();

@@ -444,15 +444,13 @@ class SimHandNode {
       res.state = last_state_;
       return true;
     }
+    res.state = last_state_;
+    res.object = last_object_;
     Eigen::Vector4d goal;
     bool given = false;
     if (!requestedGoal(req.goal, &goal, &given, &res.message)) return true;
     const double t_end = inhand_->time();
-    if (!inhand_->reset(req.seed, req.variant, given ? &goal : nullptr, &res.message)) {
-      res.object = last_object_;
-      res.state = last_state_;
-      return true;  // nothing changed
-    }
+    if (!inhand_->reset(req.seed, req.variant, given ? &goal : nullptr, &res.message)) return true;  // nothing changed
     clock_offset_ += t_end;  // keeps /clock monotonic across episodes
     clear_markers_ = true;
     publish();
