@@ -3,11 +3,13 @@
 // muscles moving the fingertips, tf and markers, refusals, the episode's end.
 #include <gtest/gtest.h>
 #include <ros/ros.h>
+#include <Eigen/Geometry>
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_listener.h>
 #include <visualization_msgs/MarkerArray.h>
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <mutex>
 #include <random>
@@ -260,6 +262,39 @@ TEST(InHandSimNode, TheObjectStateMatchesTheTaskStateAndComesOnItsTopicWithTf) {
   EXPECT_EQ(eps, 1);
 }
 
+TEST(InHandSimNode, RobotStatePublisherShowsTheScenesHandPalmUp) {
+  tf2_ros::Buffer tf;
+  tf2_ros::TransformListener listener(tf);
+  ros::WallDuration(1.0).sleep();  // connect
+  ASSERT_TRUE(reset(1, "box_small").response.success);
+  step(curl(), 6);
+  const auto r = reset(8, "ellipsoid_large");  // a reset's state is consistent: joints and sites of one pose
+  ASSERT_TRUE(r.response.success);
+  const ros::Time t = r.response.object.header.stamp;
+  const std::vector<std::string> tips = {"THtip", "IFtip", "MFtip", "RFtip", "LFtip"};
+  const ros::WallTime t0 = ros::WallTime::now();
+  auto ready = [&] {
+    for (const auto& f : tips)
+      if (!tf.canTransform("world", f, t)) return false;
+    return true;
+  };
+  while (!ready() && (ros::WallTime::now() - t0).toSec() < 10) ros::WallDuration(0.02).sleep();
+  ASSERT_TRUE(ready()) << "robot_state_publisher's fingertip frames at the reset's stamp";
+  for (size_t k = 0; k < tips.size(); ++k) {
+    const auto p = tf.lookupTransform("world", tips[k], t).transform.translation;
+    EXPECT_NEAR(p.x, r.response.object.state[3 * k], 1e-6) << tips[k];
+    EXPECT_NEAR(p.y, r.response.object.state[3 * k + 1], 1e-6) << tips[k];
+    EXPECT_NEAR(p.z, r.response.object.state[3 * k + 2], 1e-6) << tips[k];
+  }
+  // the palm (the hand link's -y side) faces up, the object rests above it
+  ASSERT_TRUE(tf.canTransform("world", "hand", t));
+  const auto q = tf.lookupTransform("world", "hand", t).transform.rotation;
+  const Eigen::Vector3d palm = Eigen::Quaterniond(q.w, q.x, q.y, q.z) * -Eigen::Vector3d::UnitY();
+  EXPECT_GT(palm.z(), 0.9);
+  const auto hand = tf.lookupTransform("world", "hand", t).transform.translation;
+  EXPECT_GT(r.response.object.position.z, hand.z);
+}
+
 TEST(InHandSimNode, MuscleCommandsMoveTheFingertipsAndBadOnesAreHeldOff) {
   const auto r = reset(2, "box_small");
   ASSERT_TRUE(r.response.success);
@@ -389,6 +424,31 @@ TEST(InHandSimNode, GeneratedBadRequestsAreRefusedAndTheSceneStaysFinite) {
   const auto after = step({}, 1);
   EXPECT_TRUE(after.response.success || contains(after.response.message, "ended")) << after.response.message;
   EXPECT_EQ(after.response.object.variant, "ellipsoid_small");
+}
+
+// A node started with a scene it does not know exits, naming the known ones.
+TEST(InHandSimNode, AnUnknownSceneOrAnotherHandEndsTheNodeWithTheKnownOnes) {
+  auto run = [](const std::string& args, int* status) {
+    const std::string cmd = std::string(SIM_HAND_NODE) + " __name:=sim_hand_bad __ns:=/bad " + args + " 2>&1";
+    FILE* p = popen(cmd.c_str(), "r");
+    std::string out;
+    char buf[512];
+    while (p && fgets(buf, sizeof buf, p)) out += buf;
+    *status = p ? pclose(p) : -1;
+    return out;
+  };
+  int status = 0;
+  std::string out = run("_scene:=cube", &status);
+  EXPECT_NE(status, 0) << out;
+  EXPECT_TRUE(contains(out, "unknown in-hand task 'cube'") && contains(out, "target2") && contains(out, "reorient8") &&
+              contains(out, "reorient100"))
+      << out;
+  out = run("_scene:=reorient8 _variant:=pyramid", &status);
+  EXPECT_NE(status, 0) << out;
+  EXPECT_TRUE(contains(out, "'pyramid'") && contains(out, "box_small")) << out;
+  out = run("_scene:=target2 _hand:=allegro", &status);
+  EXPECT_NE(status, 0) << out;
+  EXPECT_TRUE(contains(out, "MyoHand")) << out;
 }
 
 int main(int argc, char** argv) {

@@ -451,7 +451,9 @@ class SimHandNode {
     if (!requestedGoal(req.goal, &goal, &given, &res.message)) return true;
     const double t_end = inhand_->time();
     if (!inhand_->reset(req.seed, req.variant, given ? &goal : nullptr, &res.message)) return true;  // nothing changed
-    clock_offset_ += t_end;  // keeps /clock monotonic across episodes
+    // /clock stays monotonic across episodes and moves on by one frame, so the new
+    // episode's first state has a stamp of its own (tf ignores a repeated stamp)
+    clock_offset_ += t_end + timestep();
     clear_markers_ = true;
     publish();
     res.success = true;
