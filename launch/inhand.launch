@@ -4,7 +4,8 @@
      The MyoHand lies palm up with the object on its palm; /hand/object_state, the tf frames object and
      object_goal, and /hand/object_markers show the object and its goal. An episode ends on a drop or after
      50 steps (0.5 s of simulated time); /hand/reset starts the next (seed, variant, goal).
-     mode:=lockstep serves /hand/step and publishes /clock (set use_sim_time for the rest). -->
+     mode:=lockstep serves /hand/step and publishes /clock, and sets /use_sim_time (use_sim_time:=false
+     leaves it) so that robot_state_publisher and rviz run on the simulator's clock. -->
 <launch>
   <arg name="task" default="reorient8"/>
   <arg name="variant" default=""/>
@@ -13,6 +14,8 @@
   <arg name="rviz" default="true"/>
   <arg name="real_time_factor" default="1.0"/>
   <arg name="randomise_object_pose" default="true"/>
+  <arg name="use_sim_time" default="$(eval mode == 'lockstep')"/>
+  <param name="/use_sim_time" value="$(arg use_sim_time)"/>
   <group ns="hand">
     <!-- The scene's hand is the MyoHand of this URDF (the same joints; test_inhand_sim checks its
          fingertips against the scene's). The node places its root, forearm, in the world as the
