@@ -426,6 +426,54 @@ TEST(InHandSimNode, GeneratedBadRequestsAreRefusedAndTheSceneStaysFinite) {
   EXPECT_EQ(after.response.object.variant, "ellipsoid_small");
 }
 
+// Realtime: 100 steps a second; the episode ends after 50, and the state keeps
+// coming (done) until a reset starts the next.
+TEST(InHandSimNode, RealtimeEpisodesEndAfter50StepsAndHoldUntilReset) {
+  std::mutex mu;
+  std::vector<modex::InHandObjectState> seen;
+  ros::NodeHandle nh;
+  ros::Subscriber sub = nh.subscribe<modex::InHandObjectState>("/rt/object_state", 1000,
+                                                               [&](const modex::InHandObjectState::ConstPtr& m) {
+                                                                 std::lock_guard<std::mutex> l(mu);
+                                                                 seen.push_back(*m);
+                                                               });
+  ros::AsyncSpinner spinner(1);
+  spinner.start();
+  ros::WallDuration(1.0).sleep();  // connect
+  modex::ResetHand r;
+  r.request.seed = 1;
+  r = call("/rt/reset", r);
+  ASSERT_TRUE(r.response.success) << r.response.message;
+  EXPECT_EQ(r.response.variant, "box");
+  const ros::WallTime t0 = ros::WallTime::now();
+  auto ended = [&] {
+    std::lock_guard<std::mutex> l(mu);
+    return !seen.empty() && seen.back().done;
+  };
+  while (!ended() && (ros::WallTime::now() - t0).toSec() < 10) ros::WallDuration(0.01).sleep();
+  const double took = (ros::WallTime::now() - t0).toSec();
+  ASSERT_TRUE(ended()) << "the episode should end within 10 s";
+  EXPECT_LT(took, 5.0) << "50 steps of 10 ms in realtime";
+  ros::WallDuration(0.5).sleep();
+  std::lock_guard<std::mutex> l(mu);
+  const auto& last = seen.back();
+  EXPECT_TRUE(last.done);
+  EXPECT_EQ(last.step, 50) << "the zero action holds the cube on the palm for the whole episode";
+  EXPECT_FALSE(last.dropped);
+  int after_end = 0;
+  for (const auto& m : seen) after_end += m.done;
+  EXPECT_GT(after_end, 10) << "the done state keeps coming";
+  for (const auto& m : seen) {
+    EXPECT_LE(m.step, 50);
+    for (double v : m.state) ASSERT_TRUE(std::isfinite(v));
+  }
+  modex::StepHand s;
+  s.request.steps = 1;
+  s = call("/rt/step", s);
+  EXPECT_FALSE(s.response.success);
+  EXPECT_TRUE(contains(s.response.message, "lockstep")) << s.response.message;
+}
+
 // A node started with a scene it does not know exits, naming the known ones.
 TEST(InHandSimNode, AnUnknownSceneOrAnotherHandEndsTheNodeWithTheKnownOnes) {
   auto run = [](const std::string& args, int* status) {
