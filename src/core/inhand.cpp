@@ -411,14 +411,27 @@ InHandEnv::InHandEnv(const std::string& task, InHandOptions options, const std::
 
 InHandEnv::~InHandEnv() {
   if (data_) mj_deleteData(data_);
+  if (own_model_) mj_deleteModel(own_model_);
 }
 
 void InHandEnv::bind(std::shared_ptr<const InHandModel> model) {
   if (model_ == model) return;
-  mjData* d = mj_makeData(model->mj());
-  if (!d) throw Error("MuJoCo: cannot allocate mjData for in-hand variant '" + model->variant().name + "'");
+  mjModel* own = nullptr;
+  if (options_.hand_only) {
+    own = mj_copyModel(nullptr, model->mj());
+    if (!own) throw Error("MuJoCo: cannot copy in-hand variant '" + model->variant().name + "'");
+    own->geom_contype[model->object_geom] = 0;
+    own->geom_conaffinity[model->object_geom] = 0;
+  }
+  mjData* d = mj_makeData(own ? own : model->mj());
+  if (!d) {
+    if (own) mj_deleteModel(own);
+    throw Error("MuJoCo: cannot allocate mjData for in-hand variant '" + model->variant().name + "'");
+  }
   if (data_) mj_deleteData(data_);
+  if (own_model_) mj_deleteModel(own_model_);
   data_ = d;
+  own_model_ = own;
   model_ = std::move(model);
 }
 
@@ -447,7 +460,7 @@ Eigen::VectorXd InHandEnv::reset(std::uint64_t seed, const std::string& variant)
   const double turn = uniform(-options_.pose_turn_rad, options_.pose_turn_rad);
 
   bind(InHandModel::load(task_.name, name, root_));
-  const mjModel* m = model_->mj();
+  const mjModel* m = mj();
   mj_resetData(m, data_);
   std::copy(model_->startQpos().begin(), model_->startQpos().end(), data_->qpos);
   if (options_.randomise_object_pose) {
@@ -474,7 +487,7 @@ bool InHandEnv::setGoal(const Eigen::Vector4d& q, std::string* reason) {
   if (!checkUnitQuaternion(q, reason)) return false;
   goal_quat_ = q.normalized();
   for (int i = 0; i < 4; ++i) data_->mocap_quat[4 * model_->target_mocap + i] = goal_quat_[i];
-  mj_kinematics(model_->mj(), data_);
+  mj_kinematics(mj(), data_);
   return true;
 }
 
@@ -490,7 +503,7 @@ InHandStep InHandEnv::step(const Eigen::VectorXd& action) {
       throw Error("in-hand action[" + std::to_string(i) + "] (" + model_->hand().actuators[i] + ") is not finite");
     }
   }
-  const mjModel* m = model_->mj();
+  const mjModel* m = mj();
   for (int i = 0; i < actionDim(); ++i) {
     const int id = model_->actuators[i];
     const double lo = m->actuator_ctrlrange[2 * id], hi = m->actuator_ctrlrange[2 * id + 1];
@@ -502,6 +515,7 @@ InHandStep InHandEnv::step(const Eigen::VectorXd& action) {
   InHandStep s;
   s.state = state();
   s.outcome = evaluateInHand(s.state, goalPosition(), goalAxis(), options_);
+  if (options_.hand_only) s.outcome.dropped = s.outcome.solved = false;
   done_ = s.outcome.dropped || steps_ >= options_.max_steps;
   s.done = done_;
   return s;

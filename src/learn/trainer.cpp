@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "modex/core/error.h"
+#include "adam_io.h"
 
 namespace fs = std::filesystem;
 
@@ -71,8 +72,46 @@ void TrainConfig::validate() const {
   require(threads >= 1, "threads must be >= 1");
 }
 
+// ------------------------------------------------------------------ Adam state (adam_io.h)
+namespace detail {
+static std::string adamKey(const torch::Tensor& p) { return c10::guts::to_string(p.unsafeGetTensorImpl()); }
+
+void saveAdam(torch::optim::Adam& opt, torch::serialize::OutputArchive* out) {
+  const auto params = opt.param_groups()[0].params();
+  for (size_t i = 0; i < params.size(); ++i) {
+    const auto it = opt.state().find(adamKey(params[i]));
+    if (it == opt.state().end()) continue;
+    const auto& st = static_cast<const torch::optim::AdamParamState&>(*it->second);
+    const std::string k = "adam_" + std::to_string(i);
+    out->write(k + "_step", torch::tensor(st.step(), torch::kInt64));
+    out->write(k + "_m", st.exp_avg());
+    out->write(k + "_v", st.exp_avg_sq());
+  }
+}
+
+void loadAdam(torch::optim::Adam& opt, torch::serialize::InputArchive& in) {
+  const auto params = opt.param_groups()[0].params();
+  for (size_t i = 0; i < params.size(); ++i) {
+    const std::string k = "adam_" + std::to_string(i);
+    torch::Tensor step, m, v;
+    if (!in.try_read(k + "_step", step)) continue;
+    in.read(k + "_m", m);
+    in.read(k + "_v", v);
+    auto st = std::make_unique<torch::optim::AdamParamState>();
+    st->step(step.item<int64_t>());
+    st->exp_avg(m.clone());
+    st->exp_avg_sq(v.clone());
+    opt.state()[adamKey(params[i])] = std::move(st);
+  }
+}
+
+}  // namespace detail
+
 // ------------------------------------------------------------------ data as tensors
 namespace {
+using detail::loadAdam;
+using detail::saveAdam;
+
 
 struct DataTensors {
   torch::Tensor states_n, actions, next_n, next_m;  // next_m: next states in metres
@@ -159,39 +198,6 @@ void setParameters(Mlp& net, const std::vector<torch::Tensor>& values) {
   torch::NoGradGuard no_grad;
   auto params = net->parameters();
   for (size_t i = 0; i < params.size(); ++i) params[i].copy_(values[i]);
-}
-
-// Adam's moments and step count, saved by parameter index: the checkpoint
-// does not depend on the tensor addresses libtorch's own archive keys by.
-std::string adamKey(const torch::Tensor& p) { return c10::guts::to_string(p.unsafeGetTensorImpl()); }
-
-void saveAdam(torch::optim::Adam& opt, torch::serialize::OutputArchive* out) {
-  const auto params = opt.param_groups()[0].params();
-  for (size_t i = 0; i < params.size(); ++i) {
-    const auto it = opt.state().find(adamKey(params[i]));
-    if (it == opt.state().end()) continue;
-    const auto& st = static_cast<const torch::optim::AdamParamState&>(*it->second);
-    const std::string k = "adam_" + std::to_string(i);
-    out->write(k + "_step", torch::tensor(st.step(), torch::kInt64));
-    out->write(k + "_m", st.exp_avg());
-    out->write(k + "_v", st.exp_avg_sq());
-  }
-}
-
-void loadAdam(torch::optim::Adam& opt, torch::serialize::InputArchive& in) {
-  const auto params = opt.param_groups()[0].params();
-  for (size_t i = 0; i < params.size(); ++i) {
-    const std::string k = "adam_" + std::to_string(i);
-    torch::Tensor step, m, v;
-    if (!in.try_read(k + "_step", step)) continue;
-    in.read(k + "_m", m);
-    in.read(k + "_v", v);
-    auto st = std::make_unique<torch::optim::AdamParamState>();
-    st->step(step.item<int64_t>());
-    st->exp_avg(m.clone());
-    st->exp_avg_sq(v.clone());
-    opt.state()[adamKey(params[i])] = std::move(st);
-  }
 }
 
 void setLearningRate(torch::optim::Adam& opt, double lr) {

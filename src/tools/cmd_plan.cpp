@@ -15,12 +15,14 @@ namespace modex::cli {
 
 learn::TrainConfig trainConfigFrom(const Args& args, Setting setting);
 
-namespace {
+int benchInHandPlan(const Args& args, double sgemm_gflops);
 
 double medianOf(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v.empty() ? 0 : v[v.size() / 2];
 }
+
+namespace {
 
 // A model with the right shape and plausible normaliser; random weights time the same as trained ones.
 std::shared_ptr<learn::InternalModel> randomModel(const HandDescription& hand, Setting setting, learn::ModelKind kind,
@@ -61,6 +63,9 @@ class NaiveDynamics : public plan::Dynamics {
   std::shared_ptr<learn::InternalModel> m_;
 };
 
+
+}  // namespace
+
 double sgemmGflops() {
   const torch::Tensor a = torch::randn({600, 256}), b = torch::randn({256, 256});
   torch::Tensor c = torch::empty({600, 256});
@@ -73,8 +78,6 @@ double sgemmGflops() {
   }
   return medianOf(rates);
 }
-
-}  // namespace
 
 int benchPlan(const Args& args) {
   torch::set_num_threads(1);
@@ -89,6 +92,7 @@ int benchPlan(const Args& args) {
   const double sgemm = sgemmGflops();
   std::printf("bench sgemm gflops=%.1f shape=600x256x256 threads=1 openblas_threads=%s\n", sgemm,
               std::getenv("OPENBLAS_NUM_THREADS") ? std::getenv("OPENBLAS_NUM_THREADS") : "default");
+  if (args.options.count("task")) return benchInHandPlan(args, sgemm);
   for (const auto& hand_name : hands) {
     const HandDescription hand = loadHand(hand_name);
     for (const auto& setting_name : settings) {

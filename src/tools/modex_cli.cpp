@@ -24,6 +24,7 @@ int evalReach(const Args& args, char** argv);
 int evalAblation(const Args& args);
 int gestureCommand(const Args& args);
 int benchSandbox(const Args& args);
+int evalInHand(const Args& args, char** argv);
 
 namespace {
 
@@ -48,6 +49,8 @@ const char* kUsage =
     "                                forward-model error against data volume (the paper's Fig. 4(a))\n"
     "  bench plan [--hand H|a,b|all] [--setting S|all] [--method M|a,b|all] [--repeats R] [--naive false]\n"
     "                                milliseconds per planning step on one core, and the sgemm rate\n"
+    "  bench plan --task target2|reorient8|reorient100 [--method ours,pddm] [--threads 1] [--repeats 7]\n"
+    "                                an in-hand MPC step (CEM 1000 x 7 x 3 through the learned model)\n"
     "  bench sandbox [--hand allegro] [--gesture ok] [--calls 2000] [--steps 15]\n"
     "                                the cost sandbox's overhead per cost call and per gesture MPC step, one core\n"
     "  reach [--hand allegro] [--setting quasi_static] [--method modex,fm_cem] [--transitions N]\n"
@@ -56,6 +59,11 @@ const char* kUsage =
     "  eval reach [--out docs/results] [--hands a,b] [--settings S,T] [--methods m,n] [--episodes 100]\n"
     "        [--jobs 2] [--transitions-qs N] [--transitions-seq N] [--epochs-qs E] [--epochs-seq E]\n"
     "                                the paper's Table 1 study, resumable; reach.csv and reach.md\n"
+    "  eval inhand [--task reorient8|target2|reorient100[,..]] [--method ours,ours_end2end,pddm,pddm_msl]\n"
+    "        [--seeds 0] [--out docs/results] [--runs DIR] [--jobs 1] [--iterations 200] [--max-transitions N]\n"
+    "        [--initial-episodes 100] [--planner-episodes 40] [--random-episodes 8] [--epochs 30] [--samples 1000]\n"
+    "        [--hand-model F | --hand-transitions 100000 --hand-epochs 100] [--authors true]\n"
+    "                                the in-hand study: online loop per task/method/seed, resumable; inhand.csv\n"
     "  eval ablation [--hand myohand] [--setting S] [--methods modex,fm_cem,sim_cem] [--episodes 30]\n"
     "                                reach error against planning samples and CEM iterations\n"
     "  gesture [--hand allegro] [--names ok,scissors|all] [--forward fm.modex --inverse im.modex | --transitions N]\n"
@@ -169,6 +177,7 @@ int main(int argc, char** argv) {
     if (cmd == "gesture") return gestureCommand(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "reach") return evalReach(args, argv);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "ablation") return evalAblation(args);
+    if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "inhand") return evalInHand(args, argv);
     std::fprintf(stderr, "modex: unknown subcommand '%s'\n%s", cmd.c_str(), kUsage);
     return 2;
   } catch (const std::exception& e) {

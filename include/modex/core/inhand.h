@@ -110,6 +110,10 @@ struct InHandOptions {
   double pose_shift_m = 0.005;     // uniform in [-s, s] along world x and y
   double pose_turn_rad = 0.2;      // uniform in [-t, t] about world z
   InHandAxis axis = InHandAxis::kUnit;
+  // The hand alone, for pretraining its internal model in this pose and step
+  // length: the object touches nothing (it falls away) and nothing is dropped,
+  // so an episode ends only after max_steps.
+  bool hand_only = false;
 };
 
 // The 21-dimensional state: 5 fingertips (THtip, IFtip, MFtip, RFtip, LFtip),
@@ -183,12 +187,14 @@ class InHandEnv {
 
  private:
   void bind(std::shared_ptr<const InHandModel> model);
+  const mjModel* mj() const { return own_model_ ? own_model_ : model_->mj(); }
 
   InHandTask task_;
   InHandOptions options_;
   std::string root_;
   std::shared_ptr<const InHandModel> model_;
   mjData* data_ = nullptr;
+  mjModel* own_model_ = nullptr;  // hand_only: a copy with the object's contacts off
   Eigen::Vector4d goal_quat_{1, 0, 0, 0};
   int steps_ = 0;
   bool done_ = false;

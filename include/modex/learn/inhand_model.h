@@ -1,0 +1,152 @@
+// Learned dynamics for in-hand reorientation (the paper's third experiment):
+// s' = f(s, a) over the 21-dimensional in-hand state (5 fingertips, object
+// position, object axis) and the MyoHand's 39 muscles, in four variants:
+//   ours          the pretrained hand model (15 + 39 -> 15), frozen, feeding an
+//                 external MLP [predicted hand state, object state] (21) -> next state (21)
+//   ours_end2end  the same, the hand model trained too
+//   pddm          one monolithic MLP (21 + 39 -> 21), one-step loss
+//   pddm_msl      the same with the multi-step loss
+// All are trained with the discounted multi-step loss of the reach models
+// (horizon 1 for pddm) in normalised state space, warm-started across the
+// online loop's iterations, and saved as self-describing files.
+#pragma once
+#include <torch/torch.h>
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "modex/core/dataset.h"
+#include "modex/learn/internal_model.h"
+
+namespace modex::learn {
+
+enum class InHandMethod { kOurs, kOursEnd2End, kPddm, kPddmMsl };
+const std::vector<std::string>& inhandMethodNames();  // ours, ours_end2end, pddm, pddm_msl
+InHandMethod parseInHandMethod(const std::string& name);  // unknown: modex::Error listing the known ones
+std::string inhandMethodName(InHandMethod m);
+inline bool isFactorized(InHandMethod m) { return m == InHandMethod::kOurs || m == InHandMethod::kOursEnd2End; }
+
+constexpr int kInHandModelFormatVersion = 1;
+constexpr int kInHandHandDim = 15;  // the fingertips: the hand model's state
+
+// What an in-hand model file says about itself.
+struct InHandModelInfo {
+  InHandMethod method = InHandMethod::kOurs;
+  std::string task;          // target2 | reorient8 | reorient100
+  std::string hand = "myohand";
+  int state_dim = 21, action_dim = 39;
+  int frames_per_step = 5;
+  std::vector<int> hidden;   // the external MLP (factorized) or the monolithic one
+  std::vector<float> state_mean, state_std;  // per state dimension
+  nlohmann::json hand_model;  // factorized: the info of the hand model it was built on (and its file)
+  nlohmann::json training, provenance;
+
+  nlohmann::json toJson() const;
+  static InHandModelInfo fromJson(const nlohmann::json& j, const std::string& where);
+};
+
+// The network in normalised state space: next_n = f(state_n, action).
+struct InHandNetImpl : torch::nn::Module {
+  // Factorized methods need the hand model (its net is copied, so the caller's
+  // stays as it was); monolithic ones get hand_model = nullptr.
+  InHandNetImpl(const InHandModelInfo& info, const InternalModel* hand_model);
+  torch::Tensor forward(const torch::Tensor& state_n, const torch::Tensor& action);
+  // The hand model's own normalisation, as affine maps from and to this model's:
+  // hand_n = state_n[:15] * to_hand_scale + to_hand_shift, and back.
+  torch::Tensor handInput(const torch::Tensor& state_n) const;
+  torch::Tensor handOutputToState(const torch::Tensor& hand_next_n) const;
+
+  bool factorized = false;
+  Mlp hand{nullptr}, external{nullptr};  // monolithic: external alone, over [state_n, action]
+  torch::Tensor to_hand_scale, to_hand_shift, from_hand_scale, from_hand_shift;
+};
+TORCH_MODULE(InHandNet);
+
+// The hand model a factorized model may be built on: a forward model of the
+// MyoHand (15 fingertips, 39 muscles) trained in the in-hand scene's palm-up pose
+// with the in-hand step length. Anything else: modex::Error naming the mismatch.
+void checkInHandHandModel(const InternalModel& hand_model, int frames_per_step, const std::string& where);
+
+struct InHandTrainConfig {
+  int epochs = 30;           // per call (one iteration of the online loop)
+  int batch_size = 64;
+  double learning_rate = 1e-4;
+  int horizon = 10;          // pddm: 1
+  double discount = 0.95;    // the paper; the authors' code 0.98
+  double weight_decay = 0;   // the authors: 1e-6 for the monolithic model
+  double validation_fraction = 0.1;
+  std::uint64_t seed = 0;
+  int threads = 1;
+  void validate() const;
+};
+
+// The paper's and the authors' settings for a method: ours / end2end /
+// pddm_msl horizon 10, pddm 1; external [512, 512]; monolithic [512, 512, 512]
+// ([512, 512] on target2, as the authors' configs).
+InHandTrainConfig defaultInHandTrainConfig(InHandMethod method);
+std::vector<int> defaultInHandHidden(InHandMethod method, const std::string& task);
+
+struct InHandTrainReport {
+  int epochs = 0;
+  double train_loss = 0, validation_loss = 0;
+  double validation_object_mae_m = 0;  // one-step |object position error|, metres, mean over held-out pairs
+  double validation_axis_mae = 0;      // one-step |object axis error|, mean over held-out pairs
+  long train_windows = 0, validation_windows = 0;
+  double seconds = 0;
+};
+
+// A model being learned online: the network and Adam's state persist between
+// train() calls (warm start), and both are saved in checkpoints.
+class InHandLearner {
+ public:
+  // A fresh model; `hand_model` is required for the factorized methods.
+  InHandLearner(InHandMethod method, const std::string& task, const std::vector<int>& hidden,
+                const InternalModel* hand_model, const InHandTrainConfig& config, int frames_per_step = 5);
+  // Back from a checkpoint written by save(); modex::Error if it is not one.
+  static InHandLearner restore(const std::string& checkpoint_path);
+
+  // Trains config.epochs epochs on `data` (all of it so far). The first call
+  // fixes the normaliser from these data (later calls keep it, so the warm-started
+  // net's inputs keep their meaning) unless `renormalise`, the authors' choice.
+  // In-hand data only: a reach data set or other dims are refused.
+  InHandTrainReport train(const TransitionSet& data, bool renormalise = false);
+
+  const InHandModelInfo& info() const { return info_; }
+  InHandNet& net() { return net_; }
+  const InHandTrainConfig& config() const { return config_; }
+  void save(const std::string& checkpoint_path);  // net, Adam, info; atomic
+  void saveModel(const std::string& model_path);  // the model file the planner loads
+  long trainCalls() const { return calls_; }
+
+ private:
+  InHandLearner() = default;
+  void makeOptimizer();
+  InHandModelInfo info_;
+  InHandTrainConfig config_;
+  InHandNet net_{nullptr};
+  std::unique_ptr<torch::optim::Adam> optimizer_;
+  long calls_ = 0;
+};
+
+// A loaded in-hand model.
+struct LearnedInHandModel {
+  InHandModelInfo info;
+  InHandNet net{nullptr};
+  torch::Tensor normalise(const torch::Tensor& s) const;
+  torch::Tensor denormalise(const torch::Tensor& s_n) const;
+  // states [N, 21], actions [N, 39] (metres, [-1, 1]) -> next states [N, 21]
+  torch::Tensor predictNext(const torch::Tensor& states, const torch::Tensor& actions);
+};
+// Throws modex::Error naming the problem (missing, corrupt, not an in-hand model, another version).
+LearnedInHandModel loadLearnedInHandModel(const std::string& path);
+
+// Checks a transition set is in-hand data (21 + 39, MyoHand); modex::Error naming the mismatch.
+void checkInHandData(const TransitionSet& data, const std::string& what);
+
+// The discounted multi-step loss of a window batch through `net` (exposed for tests):
+// s0_n [B, 21], actions [B, H, 39], targets_n [B, H, 21].
+torch::Tensor inhandMultiStepLoss(InHandNet& net, const torch::Tensor& s0_n, const torch::Tensor& actions,
+                                  const torch::Tensor& targets_n, double discount);
+
+}  // namespace modex::learn

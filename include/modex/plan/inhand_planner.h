@@ -1,0 +1,107 @@
+// Planning for in-hand reorientation: the learned in-hand model as batched
+// Dynamics (its layers run as preallocated GEMMs, the normalisers folded into
+// them), the in-hand cost, and an MPC controller that plans with CEM.
+#pragma once
+#include <memory>
+
+#include "modex/core/inhand.h"
+#include "modex/learn/inhand_model.h"
+#include "modex/plan/planner.h"
+
+namespace modex::plan {
+
+// A stack of Linear(+ReLU) layers evaluated into preallocated buffers; the
+// first layer's input may come in parts (no concatenation per step).
+class DenseStack {
+ public:
+  DenseStack() = default;
+  // From a trained Mlp; `input_split` cuts the first layer's inputs into parts of these widths.
+  DenseStack(learn::Mlp& net, const std::vector<int64_t>& input_split);
+  // Folds an affine map of the input part `part` (x -> x * scale + shift) into the first layer.
+  void foldInputAffine(size_t part, const torch::Tensor& scale, const torch::Tensor& shift);
+  // Folds an affine map of the output (y -> y * scale + shift) into the last layer.
+  void foldOutputAffine(const torch::Tensor& scale, const torch::Tensor& shift);
+  // inputs: one [N, width] tensor per part -> the output buffer [N, outputs] (valid until the next call)
+  const torch::Tensor& run(const std::vector<torch::Tensor>& inputs);
+  double flopsPerRow() const;
+  int64_t outputs() const { return biases_.back().size(0); }
+  // The same weights (shared, read-only) with buffers of its own: one per thread.
+  DenseStack workspace() const;
+
+ private:
+  std::vector<torch::Tensor> first_parts_;  // [width_p, hidden_0], transposed weights
+  std::vector<torch::Tensor> weights_t_, biases_;
+  std::vector<torch::Tensor> buffers_;
+  int64_t rows_ = 0;
+};
+
+class InHandDynamics : public Dynamics {
+ public:
+  // threads > 1 splits the sample batch into that many parts, each rolled out on
+  // its own thread with its own GEMM stream (set OpenBLAS to one thread then).
+  explicit InHandDynamics(std::shared_ptr<learn::LearnedInHandModel> model, int threads = 1);
+  int stateDim() const override { return kInHandStateDim; }
+  int actionDim() const override { return model_->info.action_dim; }
+  void rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* trajectory) override;
+  double flopsPerStep() const;  // one sample, one step, both networks
+  const learn::LearnedInHandModel& model() const { return *model_; }
+
+ private:
+  struct Workspace {
+    DenseStack hand, external;
+    torch::Tensor state_n;
+  };
+  void rolloutPart(Workspace& w, const torch::Tensor& start_n, const torch::Tensor& actions, torch::Tensor traj);
+
+  std::shared_ptr<learn::LearnedInHandModel> model_;
+  bool factorized_ = false;
+  std::vector<Workspace> workspaces_;  // one per thread
+  torch::Tensor mean_, std_;
+};
+
+// The in-hand cost over a predicted trajectory: sum_t gamma^t [w_p |pos_t - goal_pos|
+// - w_r cos(axis_t, goal_axis) + w_d 1(|pos_t - goal_pos| > drop distance)], the
+// negative of the paper's reward. The authors' planner drops the position term
+// (position_weight 0) and discounts by 0.98.
+struct InHandCostConfig {
+  double gamma = 0.98;
+  double position_weight = 1.0, orientation_weight = 1.0, drop_weight = 5.0;
+  double drop_distance_m = 0.075;
+  static InHandCostConfig authors() { InHandCostConfig c; c.position_weight = 0; return c; }
+};
+
+class InHandCost : public Cost {
+ public:
+  InHandCost(const Eigen::Vector3d& goal_position, const Eigen::Vector3d& goal_axis, InHandCostConfig config = {});
+  torch::Tensor evaluate(const torch::Tensor& trajectory, const torch::Tensor& actions) override;
+
+ private:
+  torch::Tensor goal_pos_, goal_axis_;
+  InHandCostConfig cfg_;
+};
+
+// The paper's in-hand planner: CEM, horizon 7, 1,000 samples, 20 elites, 3
+// iterations, beta 0.2, every step from mean 0 and variance 1 (the authors'),
+// no epsilon stop; the first action of the plan is executed.
+PlannerConfig inhandPlannerConfig();
+
+class InHandMpc {
+ public:
+  InHandMpc(std::shared_ptr<learn::LearnedInHandModel> model, PlannerConfig config = inhandPlannerConfig(),
+            InHandCostConfig cost = {}, int threads = 1);
+  // The action for the current state and goal; modex::Error for a wrong-sized or non-finite state.
+  Eigen::VectorXd act(const Eigen::VectorXd& state, const Eigen::Vector3d& goal_position,
+                      const Eigen::Vector3d& goal_axis, PlanResult* result = nullptr);
+  void reseed(std::uint64_t seed);
+  void resetEpisode() { cem_->resetMemory(); }
+  InHandDynamics& dynamics() { return *dynamics_; }
+  const PlannerConfig& config() const { return cfg_; }
+
+ private:
+  PlannerConfig cfg_;
+  InHandCostConfig cost_cfg_;
+  std::unique_ptr<InHandDynamics> dynamics_;
+  std::unique_ptr<CemOptimizer> cem_;
+};
+
+}  // namespace modex::plan

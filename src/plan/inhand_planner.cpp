@@ -1,0 +1,220 @@
+#include "modex/plan/inhand_planner.h"
+
+#include <cmath>
+#include <thread>
+
+#include "modex/core/error.h"
+
+namespace modex::plan {
+
+// ---------------------------------------------------------------- dense stack
+DenseStack::DenseStack(learn::Mlp& net, const std::vector<int64_t>& split) {
+  torch::NoGradGuard no_grad;
+  auto& layers = net->layers;
+  for (size_t i = 0; i < layers->size(); ++i) {
+    auto lin = layers[i]->as<torch::nn::Linear>();
+    weights_t_.push_back(lin->weight.detach().t().contiguous().clone());
+    biases_.push_back(lin->bias.detach().clone());
+  }
+  int64_t at = 0;
+  for (int64_t w : split) {
+    first_parts_.push_back(weights_t_[0].slice(0, at, at + w).contiguous());
+    at += w;
+  }
+  if (at != weights_t_[0].size(0)) throw Error("DenseStack: the input split does not cover the first layer");
+}
+
+void DenseStack::foldInputAffine(size_t part, const torch::Tensor& scale, const torch::Tensor& shift) {
+  // W (x * s + b) = (W diag s) x + W b; weights are stored transposed, [in, out]
+  biases_[0] = biases_[0] + shift.matmul(first_parts_[part]);
+  first_parts_[part] = (first_parts_[part] * scale.unsqueeze(1)).contiguous();
+}
+
+void DenseStack::foldOutputAffine(const torch::Tensor& scale, const torch::Tensor& shift) {
+  weights_t_.back() = (weights_t_.back() * scale.unsqueeze(0)).contiguous();
+  biases_.back() = biases_.back() * scale + shift;
+  if (weights_t_.size() == 1) {  // one layer: the first parts are that layer
+    for (auto& p : first_parts_) p = (p * scale.unsqueeze(0)).contiguous();
+  }
+}
+
+const torch::Tensor& DenseStack::run(const std::vector<torch::Tensor>& inputs) {
+  const int64_t n = inputs[0].size(0);
+  if (n != rows_) {
+    buffers_.clear();
+    for (const auto& w : weights_t_) buffers_.push_back(torch::empty({n, w.size(1)}));
+    rows_ = n;
+  }
+  torch::addmm_out(buffers_[0], biases_[0], inputs[0], first_parts_[0]);
+  for (size_t p = 1; p < inputs.size(); ++p) buffers_[0].addmm_(inputs[p], first_parts_[p]);
+  for (size_t l = 1; l < weights_t_.size(); ++l) {
+    buffers_[l - 1].relu_();
+    torch::addmm_out(buffers_[l], biases_[l], buffers_[l - 1], weights_t_[l]);
+  }
+  return buffers_.back();
+}
+
+DenseStack DenseStack::workspace() const {
+  DenseStack w;
+  w.first_parts_ = first_parts_;
+  w.weights_t_ = weights_t_;
+  w.biases_ = biases_;
+  return w;
+}
+
+double DenseStack::flopsPerRow() const {
+  double f = 0;
+  for (const auto& w : weights_t_) f += 2.0 * w.size(0) * w.size(1);
+  return f;
+}
+
+// ---------------------------------------------------------------- dynamics
+InHandDynamics::InHandDynamics(std::shared_ptr<learn::LearnedInHandModel> model, int threads)
+    : model_(std::move(model)) {
+  if (threads < 1) throw Error("in-hand dynamics: threads must be >= 1");
+  torch::NoGradGuard no_grad;
+  auto& net = *model_->net;
+  factorized_ = net.factorized;
+  mean_ = torch::tensor(model_->info.state_mean);
+  std_ = torch::tensor(model_->info.state_std);
+  const int64_t a = model_->info.action_dim;
+  Workspace w;
+  if (factorized_) {
+    // the hand model's normaliser folded into its first and last layers
+    w.hand = DenseStack(net.hand, {learn::kInHandHandDim, a});
+    w.hand.foldInputAffine(0, net.to_hand_scale, net.to_hand_shift);
+    w.hand.foldOutputAffine(net.from_hand_scale, net.from_hand_shift);
+    w.external = DenseStack(net.external, {learn::kInHandHandDim, kInHandStateDim - learn::kInHandHandDim});
+  } else {
+    w.external = DenseStack(net.external, {kInHandStateDim, a});
+  }
+  for (int t = 0; t < threads; ++t) {
+    workspaces_.push_back({factorized_ ? w.hand.workspace() : DenseStack(), w.external.workspace(), torch::Tensor()});
+  }
+}
+
+double InHandDynamics::flopsPerStep() const {
+  const Workspace& w = workspaces_.front();
+  return w.external.flopsPerRow() + (factorized_ ? w.hand.flopsPerRow() : 0.0);
+}
+
+void InHandDynamics::rolloutPart(Workspace& w, const torch::Tensor& start_n, const torch::Tensor& actions,
+                                 torch::Tensor traj) {
+  const int64_t n = actions.size(0), h = actions.size(1), hd = learn::kInHandHandDim;
+  if (!w.state_n.defined() || w.state_n.size(0) != n) w.state_n = torch::empty({n, kInHandStateDim});
+  w.state_n.copy_(start_n.expand({n, kInHandStateDim}));
+  for (int64_t t = 0; t < h; ++t) {
+    const torch::Tensor a = actions.select(1, t);
+    const torch::Tensor* out;
+    if (factorized_) {
+      const torch::Tensor& hand_next = w.hand.run({w.state_n.slice(1, 0, hd), a});
+      out = &w.external.run({hand_next, w.state_n.slice(1, hd)});
+    } else {
+      out = &w.external.run({w.state_n, a});
+    }
+    w.state_n.copy_(*out);
+    traj.select(1, t).copy_(*out * std_ + mean_);
+  }
+}
+
+void InHandDynamics::rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* traj) {
+  torch::NoGradGuard no_grad;
+  const int64_t n = actions.size(0), h = actions.size(1);
+  if (!traj->defined() || traj->size(0) != n || traj->size(1) != h) *traj = torch::empty({n, h, kInHandStateDim});
+  const torch::Tensor start_n = (start.reshape({1, -1}) - mean_) / std_;
+  const int64_t parts = std::min<int64_t>(static_cast<int64_t>(workspaces_.size()), n);
+  if (parts <= 1) {
+    rolloutPart(workspaces_[0], start_n, actions, *traj);
+    return;
+  }
+  std::vector<std::thread> pool;
+  std::vector<std::exception_ptr> errors(parts);
+  const int64_t chunk = (n + parts - 1) / parts;
+  for (int64_t p = 0; p < parts; ++p) {
+    const int64_t lo = p * chunk, hi = std::min(n, lo + chunk);
+    if (lo >= hi) break;
+    pool.emplace_back([&, p, lo, hi] {
+      try {
+        torch::NoGradGuard guard;  // per thread
+        rolloutPart(workspaces_[p], start_n, actions.slice(0, lo, hi), traj->slice(0, lo, hi));
+      } catch (...) {
+        errors[p] = std::current_exception();
+      }
+    });
+  }
+  for (auto& t : pool) t.join();
+  for (auto& e : errors) {
+    if (e) std::rethrow_exception(e);
+  }
+}
+
+// ---------------------------------------------------------------- cost
+InHandCost::InHandCost(const Eigen::Vector3d& goal_position, const Eigen::Vector3d& goal_axis,
+                       InHandCostConfig config)
+    : cfg_(config) {
+  const Eigen::Vector3d axis = goal_axis.normalized();
+  goal_pos_ = torch::tensor({static_cast<float>(goal_position.x()), static_cast<float>(goal_position.y()),
+                             static_cast<float>(goal_position.z())});
+  goal_axis_ = torch::tensor({static_cast<float>(axis.x()), static_cast<float>(axis.y()), static_cast<float>(axis.z())});
+}
+
+torch::Tensor InHandCost::evaluate(const torch::Tensor& traj, const torch::Tensor&) {
+  const int64_t h = traj.size(1);
+  const torch::Tensor pos = traj.slice(2, kInHandObjectPos, kInHandObjectPos + 3);
+  const torch::Tensor axis = traj.slice(2, kInHandObjectAxis, kInHandObjectAxis + 3);
+  const torch::Tensor dist = (pos - goal_pos_).norm(2, -1);                               // [N, H]
+  const torch::Tensor cos = (axis * goal_axis_).sum(-1) / axis.norm(2, -1).clamp_min(1e-6);  // scaled axes too
+  const torch::Tensor dropped = (dist > cfg_.drop_distance_m).to(torch::kFloat32);
+  const torch::Tensor step = cfg_.position_weight * dist - cfg_.orientation_weight * cos + cfg_.drop_weight * dropped;
+  const torch::Tensor w = torch::pow(torch::full({h}, cfg_.gamma), torch::arange(h, torch::kFloat32));
+  return (step * w).sum(1);
+}
+
+// ---------------------------------------------------------------- MPC
+PlannerConfig inhandPlannerConfig() {
+  PlannerConfig c;
+  c.horizon = 7;
+  c.iterations = 3;
+  c.samples = 1000;
+  c.elites = 20;
+  c.beta = 0.2;
+  c.epsilon = 0;  // the authors run all three iterations
+  c.initial_variance = 1.0;
+  c.warm_start = false;  // the authors: every step from mean 0, variance 1
+  return c;
+}
+
+InHandMpc::InHandMpc(std::shared_ptr<learn::LearnedInHandModel> model, PlannerConfig config,
+                     InHandCostConfig cost, int threads)
+    : cfg_(config), cost_cfg_(cost) {
+  cfg_.validate(Method::kFmCem);
+  dynamics_ = std::make_unique<InHandDynamics>(std::move(model), threads);
+  cem_ = std::make_unique<CemOptimizer>(cfg_);
+}
+
+void InHandMpc::reseed(std::uint64_t seed) {
+  cfg_.seed = seed;
+  cem_ = std::make_unique<CemOptimizer>(cfg_);
+}
+
+Eigen::VectorXd InHandMpc::act(const Eigen::VectorXd& state, const Eigen::Vector3d& goal_position,
+                               const Eigen::Vector3d& goal_axis, PlanResult* result) {
+  if (state.size() != kInHandStateDim) {
+    throw Error("in-hand state has " + std::to_string(state.size()) + " values, expected 21");
+  }
+  if (!state.allFinite() || !goal_position.allFinite() || !goal_axis.allFinite() || goal_axis.norm() < 1e-9) {
+    throw Error("in-hand planner: the state or the goal is not finite (or the goal axis is zero)");
+  }
+  const Eigen::VectorXf s = state.cast<float>();
+  const torch::Tensor start = torch::from_blob(const_cast<float*>(s.data()), {kInHandStateDim}).clone();
+  InHandCost cost(goal_position, goal_axis, cost_cfg_);
+  PlanResult r = cem_->plan(start, *dynamics_, cost, nullptr);
+  cem_->shift();
+  const torch::Tensor first = r.actions[0].to(torch::kFloat64).contiguous().clamp(-1.0, 1.0);
+  Eigen::VectorXd a = Eigen::Map<const Eigen::VectorXd>(first.data_ptr<double>(), first.numel());
+  if (!a.allFinite()) throw Error("in-hand planner produced a non-finite action");
+  if (result) *result = std::move(r);
+  return a;
+}
+
+}  // namespace modex::plan

@@ -1,0 +1,270 @@
+// `modex eval inhand` (the paper's in-hand study: the online loop per task,
+// method and seed, resumable, one CSV row per iteration) and
+// `modex bench plan --task T` (an in-hand MPC step's speed).
+//
+// Layout of --runs (default <out>/inhand_runs, not committed):
+//   hand_model.modex                 the pretrained hand model (shared by the factorized runs)
+//   <task>_<method>_s<seed>/         one run's state (runInHandLoop)
+// and of --out (committed): inhand_cells/<run>.csv per run, inhand.csv merged.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "cli_args.h"
+#include "modex/plan/inhand_study.h"
+
+namespace fs = std::filesystem;
+
+namespace modex::cli {
+
+double medianOf(std::vector<double> v);
+
+namespace {
+
+// The paper's and the authors' choices where they differ (../shared/reference/inhand.md).
+void applyVariant(const Args& args, plan::InHandLoopConfig* c) {
+  if (args.get("authors", "false") == "true") {
+    c->train.discount = 0.98;
+    c->cost = plan::InHandCostConfig::authors();
+    c->min_episode_steps = 20;
+    c->renormalise = true;
+    c->env.randomise_object_pose = false;
+    c->env.axis = InHandAxis::kAuthorsScaled;
+  }
+}
+
+plan::InHandLoopConfig loopConfig(const Args& args, const std::string& task, const std::string& method,
+                                  std::uint64_t seed, const fs::path& runs) {
+  plan::InHandLoopConfig c;
+  c.task = task;
+  c.method = learn::parseInHandMethod(method);
+  c.seed = seed;
+  c.train = learn::defaultInHandTrainConfig(c.method);
+  c.train.seed = seed;
+  c.train.epochs = static_cast<int>(args.number("epochs", 30));
+  c.iterations = static_cast<int>(args.number("iterations", 200));
+  c.max_transitions = static_cast<long>(args.number("max-transitions", 0));
+  c.initial_random_episodes = static_cast<int>(args.number("initial-episodes", 100));
+  c.planner_episodes = static_cast<int>(args.number("planner-episodes", 40));
+  c.random_episodes = static_cast<int>(args.number("random-episodes", 8));
+  c.planner.samples = static_cast<int>(args.number("samples", c.planner.samples));
+  applyVariant(args, &c);
+  c.hand_model_path = args.get("hand-model", (runs / "hand_model.modex").string());
+  c.run_dir = (runs / (task + "_" + method + "_s" + std::to_string(seed))).string();
+  return c;
+}
+
+void writeCells(const fs::path& out, const std::string& run, const std::vector<plan::InHandIterationRow>& rows) {
+  fs::create_directories(out / "inhand_cells");
+  const fs::path p = out / "inhand_cells" / (run + ".csv"), tmp = p.string() + ".tmp";
+  {
+    std::ofstream f(tmp);
+    f << plan::inhandCsvHeader() << "\n";
+    for (const auto& r : rows) f << plan::inhandCsvLine(r) << "\n";
+  }
+  fs::rename(tmp, p);
+}
+
+void mergeCells(const fs::path& out) {
+  if (!fs::exists(out / "inhand_cells")) return;
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(out / "inhand_cells")) {
+    if (e.path().extension() == ".csv") files.push_back(e.path());
+  }
+  std::sort(files.begin(), files.end());
+  std::ofstream f(out / "inhand.csv");
+  f << plan::inhandCsvHeader() << "\n";
+  for (const auto& p : files) {
+    std::ifstream in(p);
+    std::string line;
+    std::getline(in, line);  // header
+    while (std::getline(in, line)) {
+      if (!line.empty()) f << line << "\n";
+    }
+  }
+}
+
+int runOne(const Args& args, const std::string& task, const std::string& method, std::uint64_t seed,
+           const fs::path& out, const fs::path& runs) {
+  torch::set_num_threads(1);
+  const plan::InHandLoopConfig cfg = loopConfig(args, task, method, seed, runs);
+  const std::string run = fs::path(cfg.run_dir).filename().string();
+  std::string last_phase;
+  int last_iteration = -1;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto progress = [&](const plan::InHandProgress& p) {
+    // a line per phase change and every 10 episodes: enough to follow, short enough to keep
+    if (p.phase == last_phase && p.iteration == last_iteration && p.episode % 10 != 0) return;
+    last_phase = p.phase;
+    last_iteration = p.iteration;
+    std::printf("inhand %s iteration=%d/%d phase=%s episode=%d/%d transitions=%ld last_success=%.3f "
+                "last_reward=%.2f elapsed_min=%.1f eta_min=%.0f\n",
+                run.c_str(), p.iteration, p.iterations, p.phase.c_str(), p.episode, p.episodes, p.transitions,
+                p.last_success, p.last_reward, p.elapsed_s / 60, p.eta_s < 0 ? -1.0 : p.eta_s / 60);
+    std::fflush(stdout);
+  };
+  // the rows so far are written after every iteration: a killed run keeps its finished ones
+  const auto rows = plan::runInHandLoop(cfg, progress, nullptr, [&](const std::vector<plan::InHandIterationRow>& rs) {
+    writeCells(out, run, rs);
+    mergeCells(out);
+    const auto& r = rs.back();
+    std::printf("inhand %s row iteration=%d transitions=%ld success_rate=%.3f task_reward=%.2f drop_rate=%.2f "
+                "ms_per_plan_step=%.0f train_s=%.0f rollout_s=%.0f\n",
+                run.c_str(), r.iteration, r.transitions, r.success_rate, r.task_reward, r.drop_rate,
+                r.ms_per_plan_step, r.train_s, r.rollout_s);
+    std::fflush(stdout);
+  });
+  if (!rows.empty()) writeCells(out, run, rows);
+  std::printf("inhand %s finished %zu iterations in %.1f min this session\n", run.c_str(), rows.size(),
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 60);
+  return 0;
+}
+
+}  // namespace
+
+int evalInHand(const Args& args, char** argv) {
+  const fs::path out = args.get("out", "docs/results");
+  const fs::path runs = args.get("runs", (out / "inhand_runs").string());
+  const auto tasks = splitList(args.get("task", "reorient8"));
+  const auto methods = splitList(args.get("method", "ours,ours_end2end,pddm,pddm_msl"));
+  const auto seeds = splitList(args.get("seeds", "0"));
+  for (const auto& t : tasks) inhandTable().task(t);  // unknown task: refused, listing the known ones
+  for (const auto& m : methods) learn::parseInHandMethod(m);
+  fs::create_directories(runs);
+
+  if (args.options.count("run")) {  // a child: one run
+    const auto r = splitList(args.get("run", ""));
+    return runOne(args, r.at(0), r.at(1), std::stoull(r.at(2)), out, runs);
+  }
+  // the hand model, once, before any run needs it
+  bool factorized = false;
+  for (const auto& m : methods) factorized = factorized || learn::isFactorized(learn::parseInHandMethod(m));
+  const std::string hand_path = args.get("hand-model", (runs / "hand_model.modex").string());
+  if (factorized && !fs::exists(hand_path)) {
+    plan::InHandHandPretrainConfig hc;
+    hc.transitions = static_cast<long>(args.number("hand-transitions", 100000));
+    hc.epochs = static_cast<int>(args.number("hand-epochs", 100));
+    hc.threads = static_cast<int>(args.number("threads", 1));
+    hc.checkpoint_path = hand_path + ".ckpt";
+    std::printf("inhand: pretraining the hand model (%ld random transitions, %d epochs) -> %s\n", hc.transitions,
+                hc.epochs, hand_path.c_str());
+    std::fflush(stdout);
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto r = plan::pretrainInHandHandModel(hc, hand_path, [](const learn::EpochReport& e) {
+      if (e.epoch % 5 == 0 || e.epoch == e.epochs) {
+        std::printf("inhand hand model epoch=%d/%d validation_mse_m2=%.3g eta_min=%.1f\n", e.epoch, e.epochs,
+                    e.validation_mse_m2, e.eta_s / 60);
+        std::fflush(stdout);
+      }
+      return true;
+    });
+    std::printf("inhand: hand model trained in %.1f min, validation one-step RMS %.2f mm\n",
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 60,
+                1000 * std::sqrt(r.info.training.value("validation_mse_m2", 0.0)));
+    std::fflush(stdout);  // before the children fork
+    if (fs::exists(hc.checkpoint_path)) fs::remove(hc.checkpoint_path);
+  }
+
+  const int jobs = static_cast<int>(args.number("jobs", 1));
+  std::vector<std::string> work;
+  for (const auto& t : tasks)
+    for (const auto& s : seeds)
+      for (const auto& m : methods) work.push_back(t + "," + m + "," + s);
+  std::vector<pid_t> running;
+  int failures = 0;
+  auto reap = [&] {
+    int status = 0;
+    const pid_t p = wait(&status);
+    if (p > 0 && (!WIFEXITED(status) || WEXITSTATUS(status) != 0)) ++failures;
+    running.erase(std::remove(running.begin(), running.end(), p), running.end());
+  };
+  for (const auto& w : work) {
+    while (static_cast<int>(running.size()) >= jobs) reap();
+    const pid_t child = fork();
+    if (child == 0) {
+      std::vector<std::string> argstr;
+      for (int i = 0; argv[i]; ++i) argstr.push_back(argv[i]);
+      argstr.push_back("--run");
+      argstr.push_back(w);
+      std::vector<char*> cargv;
+      for (auto& a : argstr) cargv.push_back(a.data());
+      cargv.push_back(nullptr);
+      setenv("OPENBLAS_NUM_THREADS", "1", 1);  // one core per run, no oversubscription
+      execv("/proc/self/exe", cargv.data());
+      _exit(127);
+    }
+    running.push_back(child);
+  }
+  while (!running.empty()) reap();
+  mergeCells(out);
+  std::printf("eval inhand: %zu runs, %d failed; rows in %s\n", work.size(), failures,
+              (out / "inhand.csv").c_str());
+  return failures ? 1 : 0;
+}
+
+// One in-hand MPC step (CEM through the learned model), random weights: as fast as trained ones.
+int benchInHandPlan(const Args& args, double sgemm) {
+  const std::string task = args.get("task", "reorient8");
+  inhandTable().task(task);
+  const int threads = static_cast<int>(args.number("threads", 1));
+  const int repeats = static_cast<int>(args.number("repeats", 7));
+  std::vector<std::string> methods = splitList(args.get("method", "ours,pddm"));
+  InHandEnv env(task);
+  const Eigen::VectorXd s = env.reset(1);
+  for (const auto& name : methods) {
+    const learn::InHandMethod method = learn::parseInHandMethod(name);
+    learn::ModelInfo hi;  // a hand model of the right shape
+    hi.kind = learn::ModelKind::kForward;
+    hi.hand = "myohand";
+    hi.state_dim = 15;
+    hi.action_dim = 39;
+    hi.hidden = {256, 256, 256, 256};
+    hi.state_mean.assign(15, 0.0f);
+    hi.state_std.assign(15, 0.02f);
+    hi.provenance = {{"scene", "inhand"}, {"frames_per_step", 5}};
+    learn::InternalModel hand(hi, learn::Mlp(hi.inputs(), hi.hidden, hi.outputs()));
+    // a normaliser from random episodes, so the model's inputs look like real ones (no training)
+    TransitionSet d;
+    for (int e = 0; e < 12; ++e) {
+      plan::InHandEpisode ep = plan::runInHandEpisode(env, nullptr, 100 + e, e);
+      if (e == 0) d = ep.transitions;
+      else d.append(ep.transitions);
+    }
+    learn::InHandTrainConfig tc = learn::defaultInHandTrainConfig(method);
+    tc.epochs = 0;
+    tc.horizon = 1;
+    const fs::path tmp = fs::temp_directory_path() / ("modex_bench_inhand_" + std::to_string(getpid()) + ".modex");
+    {
+      learn::InHandLearner l0(method, task, learn::defaultInHandHidden(method, task),
+                              learn::isFactorized(method) ? &hand : nullptr, tc);
+      l0.train(d);
+      l0.saveModel(tmp.string());
+    }
+    auto model = std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(tmp.string()));
+    fs::remove(tmp);
+    plan::InHandMpc mpc(model, plan::inhandPlannerConfig(), {}, threads);
+    std::vector<double> ms;
+    for (int r = 0; r < repeats + 1; ++r) {
+      plan::PlanResult p;
+      mpc.act(s, env.goalPosition(), env.goalAxis(), &p);
+      if (r > 0) ms.push_back(p.compute_ms);  // one warm-up
+    }
+    const plan::PlannerConfig pc = mpc.config();
+    // rollouts: iterations x samples, plus the final mean (and best) of one sample each
+    const double flops = mpc.dynamics().flopsPerStep() * pc.horizon * (static_cast<double>(pc.samples) * pc.iterations);
+    const double step_ms = medianOf(ms);
+    const double gflops = flops / step_ms / 1e6;
+    std::printf("bench plan task=%s method=%s threads=%d ms_per_step=%.1f gflop_per_step=%.1f gflops=%.1f "
+                "sgemm_fraction=%.0f%% samples=%d horizon=%d iterations=%d\n",
+                task.c_str(), name.c_str(), threads, step_ms, flops / 1e9, gflops,
+                100 * gflops / (sgemm * threads), pc.samples, pc.horizon, pc.iterations);
+    std::fflush(stdout);
+  }
+  return 0;
+}
+
+}  // namespace modex::cli

@@ -1,0 +1,332 @@
+// In-hand learning and planning (issue 14): the four models, their files, the
+// fast rollout, the cost, the MPC and the online loop, on small data.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <set>
+
+#include "modex/core/error.h"
+#include "modex/plan/inhand_study.h"
+
+namespace fs = std::filesystem;
+using namespace modex;
+using learn::InHandMethod;
+
+namespace {
+
+fs::path scratch(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("modex_test_inhand_learn_" + std::to_string(getpid())) / name;
+  fs::remove_all(p);
+  fs::create_directories(p.parent_path());
+  return p;
+}
+
+// A hand model of the right kind, random weights, with the provenance pretraining writes.
+learn::InternalModel handModel(const std::string& scene = "inhand", int frames = 5, const std::string& hand = "myohand",
+                               int state_dim = 15) {
+  learn::ModelInfo hi;
+  hi.kind = learn::ModelKind::kForward;
+  hi.hand = hand;
+  hi.state_dim = state_dim;
+  hi.action_dim = 39;
+  hi.hidden = {32, 32};
+  hi.state_mean.assign(state_dim, 0.01f);
+  hi.state_std.assign(state_dim, 0.03f);
+  hi.provenance = {{"scene", scene}, {"frames_per_step", frames}};
+  torch::manual_seed(3);
+  return learn::InternalModel(hi, learn::Mlp(hi.inputs(), hi.hidden, hi.outputs()));
+}
+
+// Random in-hand episodes: real simulator data, short.
+const TransitionSet& randomData() {
+  static const TransitionSet data = [] {
+    InHandEnv env("reorient8");
+    TransitionSet d;
+    for (int e = 0; e < 14; ++e) {
+      plan::InHandEpisode ep = plan::runInHandEpisode(env, nullptr, 500 + e, e);
+      if (e == 0) d = ep.transitions;
+      else d.append(ep.transitions);
+    }
+    return d;
+  }();
+  return data;
+}
+
+learn::InHandTrainConfig quick(InHandMethod m, int epochs = 2) {
+  learn::InHandTrainConfig c = learn::defaultInHandTrainConfig(m);
+  c.epochs = epochs;
+  c.horizon = std::min(c.horizon, 3);  // short random episodes: enough windows
+  return c;
+}
+
+std::vector<torch::Tensor> snapshot(learn::Mlp& net) {
+  std::vector<torch::Tensor> out;
+  for (const auto& p : net->parameters()) out.push_back(p.detach().clone());
+  return out;
+}
+
+double maxChange(learn::Mlp& net, const std::vector<torch::Tensor>& before) {
+  double d = 0;
+  auto now = net->parameters();
+  for (size_t i = 0; i < now.size(); ++i) d = std::max(d, (now[i] - before[i]).abs().max().item<double>());
+  return d;
+}
+
+std::shared_ptr<learn::LearnedInHandModel> trainedModel(InHandMethod m, const fs::path& file, int epochs = 1) {
+  learn::InternalModel hand = handModel();
+  learn::InHandLearner l(m, "reorient8", {64, 64}, learn::isFactorized(m) ? &hand : nullptr, quick(m, epochs));
+  l.train(randomData());
+  l.saveModel(file.string());
+  return std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(file.string()));
+}
+
+}  // namespace
+
+TEST(InHandLearn, RandomEpisodesAreInHandData) {
+  const TransitionSet& d = randomData();
+  EXPECT_NO_THROW(learn::checkInHandData(d, "random episodes"));
+  EXPECT_GT(d.size(), 14u);
+  EXPECT_EQ(d.state_dim, 21);
+  EXPECT_EQ(d.action_dim, 39);
+}
+
+TEST(InHandLearn, OursKeepsTheHandModelFrozenAndEnd2EndTrainsIt) {
+  learn::InternalModel hand = handModel();
+  for (InHandMethod m : {InHandMethod::kOurs, InHandMethod::kOursEnd2End}) {
+    learn::InHandLearner l(m, "reorient8", {64, 64}, &hand, quick(m));
+    const auto hand_before = snapshot(l.net()->hand);
+    const auto ext_before = snapshot(l.net()->external);
+    const auto r = l.train(randomData());
+    EXPECT_TRUE(std::isfinite(r.train_loss) && std::isfinite(r.validation_loss));
+    EXPECT_GT(maxChange(l.net()->external, ext_before), 1e-5) << learn::inhandMethodName(m);
+    if (m == InHandMethod::kOurs) {
+      EXPECT_EQ(maxChange(l.net()->hand, hand_before), 0.0) << "the frozen hand model changed";
+    } else {
+      EXPECT_GT(maxChange(l.net()->hand, hand_before), 1e-5) << "end2end did not train the hand model";
+    }
+  }
+  // the caller's hand model is copied, never trained in place
+  learn::InternalModel fresh = handModel();
+  auto a = hand.net()->parameters(), b = fresh.net()->parameters();
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i], b[i]));
+}
+
+TEST(InHandLearn, TrainingLowersTheLossAndWarmStarts) {
+  learn::InHandLearner l(InHandMethod::kPddmMsl, "reorient8", {64, 64}, nullptr, quick(InHandMethod::kPddmMsl, 3));
+  const double first = l.train(randomData()).validation_loss;
+  const double second = l.train(randomData()).validation_loss;  // continues from the first
+  EXPECT_LT(second, first);
+  EXPECT_EQ(l.trainCalls(), 2);
+}
+
+TEST(InHandLearn, HandModelsOfAnotherKindAreRefusedNamingTheMismatch) {
+  auto refused = [](const learn::InternalModel& h, const std::string& words) {
+    try {
+      learn::InHandLearner l(InHandMethod::kOurs, "reorient8", {64}, &h, quick(InHandMethod::kOurs));
+      ADD_FAILURE() << "accepted a hand model that should be refused (" << words << ")";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+    }
+  };
+  refused(handModel("inhand", 5, "allegro"), "'allegro'");
+  refused(handModel("inhand", 5, "myohand", 12), "state 12");
+  refused(handModel("", 5), "palm-up");         // a reach model: another pose and frame
+  refused(handModel("inhand", 10), "10 frames");  // another step length
+  EXPECT_THROW(learn::InHandLearner(InHandMethod::kOurs, "reorient8", {64}, nullptr, quick(InHandMethod::kOurs)),
+               Error);
+}
+
+TEST(InHandLearn, ReachDataAreRefused) {
+  TransitionSet reach;
+  reach.hand = "myohand";
+  reach.state_dim = 15;
+  reach.action_dim = 39;
+  std::vector<float> s(15, 0.f), a(39, 0.f);
+  for (int t = 0; t < 20; ++t) reach.add(t / 10, t % 10, s.data(), a.data(), s.data());
+  learn::InHandLearner l(InHandMethod::kPddm, "reorient8", {64}, nullptr, quick(InHandMethod::kPddm));
+  try {
+    l.train(reach);
+    FAIL() << "reach data accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("not in-hand data"), std::string::npos) << e.what();
+  }
+}
+
+TEST(InHandLearn, ModelFilesDescribeThemselvesAndPredictAsTrained) {
+  const fs::path file = scratch("ours.modex");
+  learn::InternalModel hand = handModel();
+  learn::InHandLearner l(InHandMethod::kOurs, "reorient8", {64, 64}, &hand, quick(InHandMethod::kOurs, 1));
+  l.train(randomData());
+  l.saveModel(file.string());
+  learn::LearnedInHandModel m = learn::loadLearnedInHandModel(file.string());
+  EXPECT_EQ(m.info.method, InHandMethod::kOurs);
+  EXPECT_EQ(m.info.task, "reorient8");
+  EXPECT_EQ(m.info.hand_model.value("hand", ""), "myohand");  // the hand model it was built on
+  EXPECT_EQ(m.info.hand_model["provenance"].value("scene", ""), "inhand");
+  EXPECT_TRUE(m.info.training.value("hand_frozen", false));
+  const TransitionSet& d = randomData();
+  const torch::Tensor s = torch::from_blob(const_cast<float*>(d.states.data()), {8, 21}).clone();
+  const torch::Tensor a = torch::from_blob(const_cast<float*>(d.actions.data()), {8, 39}).clone();
+  torch::NoGradGuard no_grad;
+  l.net()->eval();
+  const torch::Tensor mean = torch::tensor(l.info().state_mean), sd = torch::tensor(l.info().state_std);
+  const torch::Tensor want = l.net()->forward((s - mean) / sd, a) * sd + mean;
+  EXPECT_TRUE(torch::allclose(m.predictNext(s, a), want, 1e-5, 1e-6));
+
+  // a checkpoint, a truncated file and a missing one are refused with what they are
+  const fs::path ckpt = scratch("ours.ckpt");
+  l.save(ckpt.string());
+  EXPECT_THROW(learn::loadLearnedInHandModel(ckpt.string()), Error);
+  learn::InHandLearner back = learn::InHandLearner::restore(ckpt.string());
+  EXPECT_EQ(back.trainCalls(), 1);
+  EXPECT_THROW(learn::InHandLearner::restore(file.string()), Error);
+  {
+    std::ifstream in(file, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    std::ofstream out(file, std::ios::binary | std::ios::trunc);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size() / 2));
+  }
+  EXPECT_THROW(learn::loadLearnedInHandModel(file.string()), Error);
+  EXPECT_THROW(learn::loadLearnedInHandModel("/nonexistent/model.modex"), Error);
+}
+
+TEST(InHandPlan, FastRolloutMatchesTheNetworkForEveryMethodAndThreadCount) {
+  const TransitionSet& d = randomData();
+  for (InHandMethod m : {InHandMethod::kOurs, InHandMethod::kPddm}) {
+    auto model = trainedModel(m, scratch(learn::inhandMethodName(m) + ".modex"));
+    const torch::Tensor start = torch::from_blob(const_cast<float*>(d.states.data()), {21}).clone();
+    torch::manual_seed(1);
+    const torch::Tensor actions = torch::rand({37, 4, 39}) * 2 - 1;
+    // reference: the network step by step on the same inputs
+    torch::Tensor s = start.reshape({1, -1}).expand({37, 21}).contiguous();
+    std::vector<torch::Tensor> ref;
+    for (int t = 0; t < 4; ++t) {
+      s = model->predictNext(s, actions.select(1, t));
+      ref.push_back(s);
+    }
+    const torch::Tensor want = torch::stack(ref, 1);
+    for (int threads : {1, 2, 3}) {
+      plan::InHandDynamics dyn(model, threads);
+      torch::Tensor traj;
+      dyn.rollout(start, actions, &traj);
+      EXPECT_TRUE(torch::allclose(traj, want, 1e-4, 1e-5))
+          << learn::inhandMethodName(m) << " threads " << threads << ": max diff "
+          << (traj - want).abs().max().item<double>();
+    }
+  }
+}
+
+TEST(InHandPlan, CostRewardsAlignmentAndPenalisesDrops) {
+  const Eigen::Vector3d goal_pos(0, 0, 0), goal_axis(0, 0, 1);
+  plan::InHandCost cost(goal_pos, goal_axis);
+  torch::Tensor traj = torch::zeros({3, 2, 21});
+  traj.select(0, 0).slice(1, 18, 21).copy_(torch::tensor({0.f, 0.f, 2.f}).expand({2, 3}));  // aligned (scaled axis)
+  traj.select(0, 1).slice(1, 18, 21).copy_(torch::tensor({1.f, 0.f, 0.f}).expand({2, 3}));  // 90 degrees off
+  traj.select(0, 2).slice(1, 18, 21).copy_(torch::tensor({0.f, 0.f, 1.f}).expand({2, 3}));
+  traj.select(0, 2).slice(1, 15, 18).copy_(torch::tensor({0.1f, 0.f, 0.f}).expand({2, 3}));  // aligned, dropped
+  const torch::Tensor c = cost.evaluate(traj, torch::zeros({3, 2, 39}));
+  const double g = 0.98;
+  EXPECT_NEAR(c[0].item<double>(), -(1 + g), 1e-5);
+  EXPECT_NEAR(c[1].item<double>(), 0.0, 1e-5);
+  EXPECT_NEAR(c[2].item<double>(), (0.1 - 1 + 5) * (1 + g), 1e-5);
+  plan::InHandCost authors(goal_pos, goal_axis, plan::InHandCostConfig::authors());
+  EXPECT_NEAR(authors.evaluate(traj, torch::zeros({3, 2, 39}))[2].item<double>(), (-1 + 5) * (1 + g), 1e-5);
+}
+
+TEST(InHandPlan, MpcGivesBoundedFiniteActionsAndRefusesBadStates) {
+  auto model = trainedModel(InHandMethod::kPddm, scratch("mpc.modex"));
+  plan::PlannerConfig cfg = plan::inhandPlannerConfig();
+  cfg.samples = 64;
+  plan::InHandMpc mpc(model, cfg);
+  InHandEnv env("reorient8");
+  const Eigen::VectorXd s = env.reset(3);
+  plan::PlanResult r;
+  const Eigen::VectorXd a = mpc.act(s, env.goalPosition(), env.goalAxis(), &r);
+  ASSERT_EQ(a.size(), 39);
+  EXPECT_TRUE(a.allFinite());
+  EXPECT_LE(a.cwiseAbs().maxCoeff(), 1.0);
+  EXPECT_EQ(r.samples_used, 64 * 3);
+  Eigen::VectorXd bad = s;
+  bad[16] = NAN;
+  EXPECT_THROW(mpc.act(bad, env.goalPosition(), env.goalAxis()), Error);
+  EXPECT_THROW(mpc.act(s.head(15), env.goalPosition(), env.goalAxis()), Error);
+  EXPECT_THROW(mpc.act(s, env.goalPosition(), Eigen::Vector3d::Zero()), Error);
+}
+
+TEST(InHandLoop, TwoIterationsRunEndToEndAndResumeAfterAStop) {
+  const fs::path dir = scratch("loop");
+  const fs::path hand_file = scratch("hand.modex");
+  {
+    plan::InHandHandPretrainConfig hc;
+    hc.transitions = 300;
+    hc.epochs = 1;
+    const auto r = plan::pretrainInHandHandModel(hc, hand_file.string());
+    EXPECT_EQ(r.info.provenance.value("scene", ""), "inhand");
+    EXPECT_EQ(r.info.provenance.value("frames_per_step", 0), 5);
+    EXPECT_EQ(r.info.state_dim, 15);
+  }
+  plan::InHandLoopConfig c;
+  c.task = "reorient8";
+  c.method = InHandMethod::kOurs;
+  c.iterations = 2;
+  c.initial_random_episodes = 6;
+  c.planner_episodes = 2;
+  c.random_episodes = 1;
+  c.hidden = {64, 64};
+  c.train = quick(InHandMethod::kOurs, 1);
+  c.planner.samples = 48;
+  c.hand_model_path = hand_file.string();
+  c.run_dir = dir.string();
+  // stop after the random phase and a planner episode, as a kill between episodes would
+  std::atomic<bool> stop{false};
+  int planner_reports = 0;
+  auto rows = plan::runInHandLoop(c, [&](const plan::InHandProgress& p) {
+    if (p.phase == "rollouts" && ++planner_reports == 2) stop = true;
+  }, &stop);
+  EXPECT_TRUE(rows.empty());
+  std::vector<size_t> seen;
+  rows = plan::runInHandLoop(c, nullptr, nullptr, [&](const std::vector<plan::InHandIterationRow>& rs) {
+    seen.push_back(rs.size());
+  });
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(seen, (std::vector<size_t>{1, 2}));
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_EQ(rows[i].iteration, i);
+    EXPECT_EQ(rows[i].episodes, 2);
+    EXPECT_EQ(rows[i].method, "ours");
+    EXPECT_GE(rows[i].success_rate, 0.0);
+    EXPECT_LE(rows[i].success_rate, 1.0);
+    EXPECT_TRUE(std::isfinite(rows[i].task_reward));
+    EXPECT_GT(rows[i].ms_per_plan_step, 0.0);
+  }
+  EXPECT_GT(rows[1].transitions, rows[0].transitions);  // the second model saw the first iteration's data
+  const TransitionSet data = plan::loadTransitions((dir / "data.transitions").string());
+  // every episode kept once: 6 random + 2 iterations x 3, ids distinct
+  std::set<int> episodes(data.episodes.begin(), data.episodes.end());
+  EXPECT_EQ(episodes.size(), 12u);
+  EXPECT_EQ(plan::inhandCsvLine(rows[0]).substr(0, 17), "reorient8,ours,0,");
+  // a finished run does nothing more; another configuration is refused
+  EXPECT_EQ(plan::runInHandLoop(c).size(), 2u);
+  c.planner_episodes = 3;
+  EXPECT_THROW(plan::runInHandLoop(c), Error);
+}
+
+TEST(InHandLoop, UnknownTasksAndMethodsListTheKnownOnes) {
+  try {
+    learn::parseInHandMethod("sac");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("ours, ours_end2end, pddm, pddm_msl"), std::string::npos);
+  }
+  plan::InHandLoopConfig c;
+  c.task = "reorient9";
+  c.run_dir = scratch("bad").string();
+  try {
+    plan::runInHandLoop(c);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("reorient8"), std::string::npos) << e.what();
+  }
+}
