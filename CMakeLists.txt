@@ -26,7 +26,7 @@ pkg_check_modules(SECCOMP REQUIRED IMPORTED_TARGET libseccomp)  # the cost sandb
 add_message_files(FILES HandState.msg HandCommand.msg Transition.msg TrainProgress.msg ObjectState.msg
   InHandObjectState.msg)
 add_service_files(FILES GetHandInfo.srv ResetHand.srv StepHand.srv SetActuatorFault.srv
-  TrainModel.srv FineTuneModel.srv PlanReach.srv Reach.srv Gesture.srv SetInHandGoal.srv)
+  TrainModel.srv FineTuneModel.srv PlanReach.srv Reach.srv Gesture.srv SetInHandGoal.srv Reorient.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs)
 
 catkin_package(
@@ -152,7 +152,7 @@ add_dependencies(tag_tracker_node ${PROJECT_NAME}_generate_messages_cpp)
 target_compile_definitions(tag_tracker_node PRIVATE MODEX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_executable(trainer_node src/nodes/trainer_node.cpp)
 target_link_libraries(trainer_node modex_ros modex_learn)
-add_executable(planner_node src/nodes/planner_node.cpp)
+add_executable(planner_node src/nodes/planner_node.cpp src/nodes/reorient_service.cpp)
 target_link_libraries(planner_node modex_ros modex_plan modex_gesture)
 
 if(CATKIN_ENABLE_TESTING)
@@ -207,6 +207,9 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest_gtest(test_inhand_sim_node test/inhand_sim.test test/test_inhand_sim_node.cpp)
   target_link_libraries(test_inhand_sim_node modex_ros ${GTEST_LIBRARIES})
   add_dependencies(test_inhand_sim_node sim_hand_node)
+  add_rostest_gtest(test_inhand_reorient test/inhand_reorient.test test/test_inhand_reorient.cpp)
+  target_link_libraries(test_inhand_reorient modex_ros modex_plan ${GTEST_LIBRARIES})
+  add_dependencies(test_inhand_reorient sim_hand_node planner_node trainer_node)
   add_rostest_gtest(test_planner_node test/planner_node.test test/test_planner_node.cpp)
   target_link_libraries(test_planner_node modex_ros modex_plan modex_gesture ${GTEST_LIBRARIES})
   add_rostest_gtest(test_pipeline test/pipeline.test test/test_pipeline.cpp)

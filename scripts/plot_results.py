@@ -4,6 +4,7 @@
   data_volume.csv            -> data_volume.png   (the paper's Fig. 4(a))
   ablation_budget_*.csv      -> ablation_budget_*.png (Fig. 4(b) and the appendix)
   reach.csv                  -> data_consumption.png (training transitions per method and success)
+  inhand.csv                 -> inhand_<task>.png (success against transitions, log axis, the paper's points)
 """
 import csv
 import glob
@@ -85,8 +86,46 @@ def consumption(out):
     fig.savefig(os.path.join(out, "data_consumption.png"), dpi=120)
 
 
+# The paper's in-hand results as far as they are published (modex-facts.md: the
+# project page's figure): (log10 transitions, success) for Ours, and target2's task reward.
+PAPER_INHAND = {"reorient8": (4.4, 0.42), "reorient100": (4.4, 0.35)}
+PAPER_TARGET2_REWARD = (4.0, 16.0)
+
+
+def inhand(out):
+    path = os.path.join(out, "inhand.csv")
+    if not os.path.exists(path):
+        return
+    r = rows(path)
+    for task in sorted({x["task"] for x in r}):
+        metric = "task_reward" if task == "target2" else "success_rate"
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for method in ["ours", "ours_end2end", "pddm", "pddm_msl"]:
+            for seed in sorted({x["seed"] for x in r if x["task"] == task and x["method"] == method}):
+                pts = [(int(x["transitions"]), float(x[metric])) for x in r
+                       if x["task"] == task and x["method"] == method and x["seed"] == seed]
+                if pts:
+                    ax.plot(*zip(*sorted(pts)), marker="o", ms=3, label="%s (seed %s)" % (method, seed))
+        if task in PAPER_INHAND:
+            lx, y = PAPER_INHAND[task]
+            ax.plot([10 ** lx], [y], "k*", ms=12, label="paper, Ours")
+        if task == "target2":
+            lx, y = PAPER_TARGET2_REWARD
+            ax.plot([10 ** lx], [y], "k*", ms=12, label="paper, Ours")
+        ax.set_xscale("log")
+        ax.set_xlabel("transitions the model was trained on")
+        ax.set_ylabel("task reward" if metric == "task_reward" else "success rate (planner episodes)")
+        ax.set_title("In-hand reorientation: %s" % task)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(os.path.join(out, "inhand_%s.png" % task), dpi=110)
+        plt.close(fig)
+
+
 if __name__ == "__main__":
     out = sys.argv[1] if len(sys.argv) > 1 else "docs/results"
     data_volume(out)
     budget(out)
     consumption(out)
+    inhand(out)

@@ -3,7 +3,9 @@
 //   ~reach (modex/Reach)      MPC until the hand's threshold, max steps, timeout or ~stop
 //   ~gesture (modex/Gesture) a library gesture, a request in words (LLM at ~llm_url)
 //                            or a cost function: planned with the quasi-static model, executed
-//   ~stop  (std_srvs/Trigger) ends a running reach after its current step, a gesture at once
+//   ~reorient (modex/Reorient) in-hand MPC with the learned in-hand model (~inhand_model)
+//                            against a hand serving an in-hand scene (reorient_service.h)
+//   ~stop  (std_srvs/Trigger) ends a running reach or reorientation after its current step, a gesture at once
 //          (a running sandboxed evaluation is interrupted); the hand holds
 // Cost functions from an LLM or a request's `source` are compiled and run only
 // in the cost sandbox (modex_cost_sandbox, one helper process per planner,
@@ -37,6 +39,7 @@
 #include "modex/gesture/llm_client.h"
 #include "modex/plan/reach_planner.h"
 #include "modex/ros/conversions.h"
+#include "reorient_service.h"
 
 namespace modex {
 
@@ -151,6 +154,7 @@ class PlannerNode {
     services_.push_back(pnh.advertiseService("reach", &PlannerNode::onReach, this));
     services_.push_back(pnh.advertiseService("stop", &PlannerNode::onStop, this));
     services_.push_back(pnh.advertiseService("gesture", &PlannerNode::onGesture, this));
+    reorient_ = std::make_unique<ReorientService>(pnh, hand_nh_, &stop_, &busy_);
     ROS_INFO("planner_node: hand '%s' (%d fingertips, %d actions), %s setting", hand_.name.c_str(),
              hand_.state_dim / 3, hand_.action_dim, settingName(setting_).c_str());
   }
@@ -636,6 +640,7 @@ class PlannerNode {
   std::atomic<bool> stop_{false};
   std::unique_ptr<gesture::CostSandbox> sandbox_;  // null: it could not start (sandbox_problem_ says why)
   std::string sandbox_problem_;
+  std::unique_ptr<ReorientService> reorient_;
   ros::Publisher markers_;
   std::vector<ros::ServiceServer> services_;
 };

@@ -17,6 +17,7 @@
 #include <cstdio>
 #include <cstring>
 #include <ctime>
+#include <fstream>
 #include <mutex>
 
 #include "modex/FineTuneModel.h"
@@ -24,6 +25,8 @@
 #include "modex/TrainProgress.h"
 #include "modex/core/error.h"
 #include "modex/core/input_checks.h"
+#include "modex/core/inhand.h"
+#include "modex/learn/inhand_model.h"
 #include "modex/learn/trainer.h"
 #include "modex/ros/transition_bag.h"
 
@@ -234,8 +237,17 @@ class TrainerNode {
 
   // The request's fields, each in its range (0 or empty: the node's parameter, as the .srv says).
   static void checkTrainRequest(const modex::TrainModel::Request& req) {
-    if (req.kind != "forward" && req.kind != "inverse") {
-      throw Error("kind is " + quotedValue(req.kind) + " (expected forward or inverse)");
+    if (req.kind != "forward" && req.kind != "inverse" && req.kind != "inhand") {
+      throw Error("kind is " + quotedValue(req.kind) + " (expected forward, inverse or inhand)");
+    }
+    if (req.kind == "inhand") {
+      const learn::InHandMethod m = learn::parseInHandMethod(req.method);  // unknown: lists the known ones
+      if (learn::isFactorized(m) && req.hand_model.empty()) {
+        throw Error("method " + req.method + " needs hand_model: the pretrained in-hand hand model file");
+      }
+      if (!req.task.empty()) inhandTable().task(req.task);
+    } else if (!req.method.empty() || !req.hand_model.empty() || !req.task.empty()) {
+      throw Error("method, hand_model and task are for kind inhand only");
     }
     requireInt("epochs", req.epochs, 1, kMaxEpochs, "~epochs");
     requireHidden("hidden", req.hidden);
@@ -244,6 +256,60 @@ class TrainerNode {
     requireInt("horizon", req.horizon, 1, kMaxHorizon, "~horizon");
     requirePositive("discount", req.discount, 1.0, "~discount");
     requireInt("patience", req.patience, 1, kMaxPatience, "~patience");
+  }
+
+  // The external (factorized) or monolithic in-hand model from in-hand transitions.
+  void trainInHand(const modex::TrainModel::Request& req, modex::TrainModel::Response& res) {
+    try {
+      const learn::InHandMethod method = learn::parseInHandMethod(req.method);
+      const std::string task = req.task.empty() ? "reorient8" : req.task;
+      TransitionSet data = !req.bags.empty() ? ros_bridge::readTransitionBags(req.bags, req.recover)
+                                             : collect(req.topic, req.collect_timeout > 0 ? req.collect_timeout : 5.0);
+      const std::string where = req.bags.empty() ? "topic " + req.topic : req.bags.size() == 1 ? "bag " + req.bags[0] : "the bags";
+      learn::checkInHandData(data, where);  // reach transitions are refused here
+      learn::InHandTrainConfig cfg = learn::defaultInHandTrainConfig(method);
+      cfg.epochs = req.epochs > 0 ? req.epochs : 30;
+      if (req.learning_rate > 0) cfg.learning_rate = req.learning_rate;
+      if (req.batch_size > 0) cfg.batch_size = req.batch_size;
+      if (req.horizon > 0) cfg.horizon = req.horizon;
+      if (req.discount > 0) cfg.discount = req.discount;
+      cfg.threads = threads_;
+      cfg.validate();
+      const std::string learner_path = req.output + ".learner";
+      std::unique_ptr<learn::InHandLearner> learner;
+      bool continued = false;
+      if (!req.restart && std::ifstream(learner_path).good()) {
+        learner = std::make_unique<learn::InHandLearner>(learn::InHandLearner::restore(learner_path));
+        if (learner->info().method != method) {
+          throw Error(learner_path + " is a " + learn::inhandMethodName(learner->info().method) +
+                      " learner, the request asks for " + req.method + " (restart to replace it)");
+        }
+        continued = true;
+      } else {
+        std::unique_ptr<learn::InternalModel> hand;
+        if (learn::isFactorized(method)) {
+          checkInputFile(req.hand_model, "hand_model", static_cast<std::uintmax_t>(1) << 30);
+          hand = std::make_unique<learn::InternalModel>(learn::loadModel(req.hand_model));
+        }
+        std::vector<int> hidden = learn::defaultInHandHidden(method, task);
+        if (!req.hidden.empty()) hidden.assign(req.hidden.begin(), req.hidden.end());
+        learner = std::make_unique<learn::InHandLearner>(method, task, hidden, hand.get(), cfg);
+      }
+      const learn::InHandTrainReport r = learner->train(data);
+      learner->save(learner_path);
+      learner->saveModel(req.output);
+      res.success = true;
+      res.epochs_run = r.epochs;
+      res.validation_loss = r.validation_loss;
+      res.message = "wrote " + req.output + " (in-hand " + req.method + ", " + std::to_string(data.size()) +
+                    " transitions, " + std::to_string(r.epochs) + " epochs" +
+                    (continued ? ", continued from " + learner_path : "") + ", held-out object error " +
+                    number(100 * r.validation_object_mae_m) + " cm)";
+      ROS_INFO("trainer_node: %s", res.message.c_str());
+    } catch (const std::exception& e) {
+      res.message = e.what();
+      ROS_ERROR("trainer_node: in-hand training failed: %s", e.what());
+    }
   }
 
   bool onTrain(modex::TrainModel::Request& req, modex::TrainModel::Response& res) {
@@ -259,6 +325,10 @@ class TrainerNode {
     const Job job(*this, req.kind + " training", req.output);
     if (!job.busy().empty()) {
       res.message = job.busy();
+      return true;
+    }
+    if (req.kind == "inhand") {
+      trainInHand(req, res);
       return true;
     }
     try {

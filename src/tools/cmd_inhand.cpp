@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include "cli_args.h"
 #include "modex/plan/inhand_study.h"
@@ -206,8 +207,31 @@ int evalInHand(const Args& args, char** argv) {
   return failures ? 1 : 0;
 }
 
+namespace {
+// The machine's sgemm rate at the in-hand model's largest layer (samples x 512 x 512),
+// `threads` independent GEMM streams at once (as the planner's threads run): GFLOP/s in all.
+double sgemmRate(int64_t rows, int64_t k, int64_t n, int threads) {
+  std::vector<double> rates;
+  for (int rep = 0; rep < 5; ++rep) {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<std::thread> pool;
+    for (int t = 0; t < threads; ++t) {
+      pool.emplace_back([&] {
+        const torch::Tensor a = torch::randn({rows / threads, k}), b = torch::randn({k, n});
+        torch::Tensor c = torch::empty({rows / threads, n});
+        for (int i = 0; i < 40; ++i) torch::mm_out(c, a, b);
+      });
+    }
+    for (auto& t : pool) t.join();
+    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    rates.push_back(40.0 * 2.0 * static_cast<double>(rows / threads * threads) * k * n / sec / 1e9);
+  }
+  return medianOf(rates);
+}
+}  // namespace
+
 // One in-hand MPC step (CEM through the learned model), random weights: as fast as trained ones.
-int benchInHandPlan(const Args& args, double sgemm) {
+int benchInHandPlan(const Args& args, double) {
   const std::string task = args.get("task", "reorient8");
   inhandTable().task(task);
   const int threads = static_cast<int>(args.number("threads", 1));
@@ -258,10 +282,11 @@ int benchInHandPlan(const Args& args, double sgemm) {
     const double flops = mpc.dynamics().flopsPerStep() * pc.horizon * (static_cast<double>(pc.samples) * pc.iterations);
     const double step_ms = medianOf(ms);
     const double gflops = flops / step_ms / 1e6;
+    const double sgemm = sgemmRate(pc.samples, 512, 512, threads);  // same run, right after
     std::printf("bench plan task=%s method=%s threads=%d ms_per_step=%.1f gflop_per_step=%.1f gflops=%.1f "
-                "sgemm_fraction=%.0f%% samples=%d horizon=%d iterations=%d\n",
-                task.c_str(), name.c_str(), threads, step_ms, flops / 1e9, gflops,
-                100 * gflops / (sgemm * threads), pc.samples, pc.horizon, pc.iterations);
+                "sgemm_gflops=%.1f sgemm_fraction=%.0f%% samples=%d horizon=%d iterations=%d\n",
+                task.c_str(), name.c_str(), threads, step_ms, flops / 1e9, gflops, sgemm, 100 * gflops / sgemm,
+                pc.samples, pc.horizon, pc.iterations);
     std::fflush(stdout);
   }
   return 0;
