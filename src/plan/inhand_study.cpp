@@ -175,6 +175,7 @@ InHandEpisode runInHandEpisode(InHandEnv& env, InHandMpc* mpc, std::uint64_t see
   ep.transitions.action_dim = env.actionDim();
   Eigen::VectorXd s = env.reset(seed);
   ep.variant = env.variant();
+  ep.start_cos = env.outcome().cos;
   if (mpc) mpc->reseed(seed ^ 0x5DEECE66DULL);
   std::mt19937_64 rng(seed ^ 0xA5A5A5A5ULL);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
@@ -196,6 +197,7 @@ InHandEpisode runInHandEpisode(InHandEnv& env, InHandMpc* mpc, std::uint64_t see
     ep.solved = ep.solved || st.outcome.solved;
     ep.dropped = st.outcome.dropped;
     ep.final_cos = st.outcome.cos;
+    ep.best_cos = std::max(ep.best_cos, st.outcome.cos);
     s = st.state;
   }
   ep.plan_ms = median(plan_ms);
@@ -471,7 +473,8 @@ std::vector<InHandIterationRow> runInHandLoop(const InHandLoopConfig& given, con
       ++st.next_episode_id;
       pending.append(ep.transitions, "an episode");
       st.current.push_back({{"planned", planned}, {"solved", ep.solved}, {"dropped", ep.dropped},
-                            {"reward", ep.reward}, {"final_cos", ep.final_cos}, {"steps", ep.steps},
+                            {"reward", ep.reward}, {"start_cos", ep.start_cos}, {"final_cos", ep.final_cos},
+                            {"best_cos", ep.best_cos}, {"steps", ep.steps},
                             {"plan_ms", ep.plan_ms}, {"variant", ep.variant},
                             {"seconds", secondsSince(t0)}});
       st.episodes_done = e + 1;

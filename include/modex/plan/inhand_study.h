@@ -47,7 +47,7 @@ struct InHandEpisode {
   bool solved = false;        // solved at some step (the authors' max_t solved_t)
   bool dropped = false;
   double reward = 0;          // the episode's sum of the paper's reward ("task reward")
-  double final_cos = 0;
+  double start_cos = 0, final_cos = 0, best_cos = -1;  // cos(axis, goal axis): at reset, at the end, best on the way
   double plan_ms = 0;         // median planning time per step (planner episodes)
   std::string variant;
 };
