@@ -330,3 +330,64 @@ TEST(InHandLoop, UnknownTasksAndMethodsListTheKnownOnes) {
     EXPECT_NE(std::string(e.what()).find("reorient8"), std::string::npos) << e.what();
   }
 }
+
+// Measurement, not run by CI (--gtest_also_run_disabled_tests): how far MPC on a
+// model trained on random data turns the object towards its goal, against random actions.
+TEST(InHandPlan, DISABLED_MeasureTowardsTheGoal) {
+  const int episodes = std::getenv("EPISODES") ? std::atoi(std::getenv("EPISODES")) : 40;
+  const int epochs = std::getenv("EPOCHS") ? std::atoi(std::getenv("EPOCHS")) : 15;
+  const int steps = std::getenv("STEPS") ? std::atoi(std::getenv("STEPS")) : 15;
+  const int samples = std::getenv("SAMPLES") ? std::atoi(std::getenv("SAMPLES")) : 300;
+  const std::string method = std::getenv("METHOD") ? std::getenv("METHOD") : "pddm_msl";
+  InHandEnv env("reorient8");
+  TransitionSet d;
+  for (int e = 0; e < episodes; ++e) {
+    plan::InHandEpisode ep = plan::runInHandEpisode(env, nullptr, 900 + e, e);
+    if (e == 0) d = ep.transitions;
+    else d.append(ep.transitions);
+  }
+  const InHandMethod m = learn::parseInHandMethod(method);
+  learn::InHandTrainConfig tc = learn::defaultInHandTrainConfig(m);
+  tc.epochs = epochs;
+  tc.horizon = std::min(tc.horizon, 3);
+  std::unique_ptr<learn::InternalModel> hand;
+  if (learn::isFactorized(m)) {
+    hand = std::make_unique<learn::InternalModel>(learn::loadModel(std::getenv("HAND_MODEL")));
+  }
+  learn::InHandLearner l(m, "reorient8", learn::defaultInHandHidden(m, "reorient8"), hand.get(), tc);
+  const auto rep = l.train(d);
+  const fs::path file = scratch("measure.modex");
+  l.saveModel(file.string());
+  auto model = std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(file.string()));
+  plan::PlannerConfig cfg = plan::inhandPlannerConfig();
+  cfg.samples = samples;
+  plan::InHandMpc mpc(model, cfg);
+  std::printf("data %zu transitions, object error %.2f cm\n", d.size(), 100 * rep.validation_object_mae_m);
+  double gain_mpc = 0, gain_rand = 0;
+  int better = 0;
+  for (int k = 0; k < 8; ++k) {
+    double g[2];
+    for (int which = 0; which < 2; ++which) {
+      Eigen::VectorXd s = env.reset(2000 + k);
+      const double c0 = env.outcome().cos;
+      std::mt19937_64 rng(k);
+      std::uniform_real_distribution<double> u(-1, 1);
+      double best = c0;
+      for (int t = 0; t < steps && !env.done(); ++t) {
+        Eigen::VectorXd a(39);
+        if (which == 0) a = mpc.act(s, env.goalPosition(), env.goalAxis());
+        else for (int i = 0; i < 39; ++i) a[i] = u(rng);
+        const InHandStep st = env.step(a);
+        s = st.state;
+        if (!st.outcome.dropped) best = std::max(best, st.outcome.cos);
+      }
+      g[which] = env.outcome().dropped ? -1 : env.outcome().cos - c0;
+      std::printf("  seed %d %s start %.3f final %.3f best %.3f dropped %d\n", k, which ? "random" : "mpc   ", c0,
+                  env.outcome().cos, best, env.outcome().dropped);
+    }
+    gain_mpc += g[0];
+    gain_rand += g[1];
+    better += g[0] > g[1];
+  }
+  std::printf("mean gain mpc %.3f random %.3f, mpc better in %d of 8\n", gain_mpc / 8, gain_rand / 8, better);
+}

@@ -6,9 +6,12 @@
 
 #include <filesystem>
 #include <mutex>
+#include <random>
 
 #include "modex/InHandObjectState.h"
 #include "modex/Reorient.h"
+#include "modex/ResetHand.h"
+#include "modex/StepHand.h"
 #include "modex/TrainModel.h"
 #include "modex/Transition.h"
 #include "modex/plan/inhand_study.h"
@@ -151,6 +154,49 @@ TEST(InHandReorient, ReorientRunsMpcToTheEpisodesEndAndPublishesItsTransitions) 
   ros::WallDuration(0.5).sleep();
   std::lock_guard<std::mutex> lock(g_mutex);
   EXPECT_EQ(g_transitions, r.response.steps) << "every executed step is published as a transition";
+}
+
+// The same episode (seed) under random muscle actions, through the hand's own services.
+double randomEpisodeFinalCos(std::uint64_t seed, int steps) {
+  modex::ResetHand r;
+  r.request.seed = seed;
+  EXPECT_TRUE(ros::service::call("/hand/reset", r) && r.response.success) << r.response.message;
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  double cos = r.response.object.cos;
+  for (int t = 0; t < steps; ++t) {
+    modex::StepHand s;
+    s.request.steps = 1;
+    for (int i = 0; i < 39; ++i) s.request.action.push_back(u(rng));
+    if (!ros::service::call("/hand/step", s) || !s.response.success) break;  // the episode ended
+    cos = s.response.object.dropped ? -1.0 : s.response.object.cos;
+  }
+  return cos;
+}
+
+// Measured through ROS (these 8 seeds, 15 steps, this model): reorient ends with a higher
+// cos than random actions in 8 of 8, mean final cos 0.39 against -0.01 (in-process, the
+// DISABLED_MeasureTowardsTheGoal test: 8 of 8 as well). A model of 890 random transitions
+// keeps the object's orientation where random actions tumble it; it does not yet turn it
+// up to the goal (mean change of cos -0.2: docs/inhand.md). Asserted: better than random
+// in at least 6 of 8 and by 0.15 in the mean.
+TEST(InHandReorient, ReorientEndsCloserToTheGoalThanRandomActions) {
+  ros::param::set("/planner/inhand_model", (g_dir / "pddm_msl.modex").string());
+  double mpc_sum = 0, random_sum = 0;
+  int better = 0;
+  for (std::uint64_t seed : {2000, 2001, 2002, 2003, 2004, 2005, 2006, 2007}) {
+    modex::Reorient r = reorient({}, seed, 15);
+    ASSERT_TRUE(r.response.success) << r.response.message;
+    const double mpc = r.response.dropped ? -1.0 : r.response.final_cos;
+    const double rnd = randomEpisodeFinalCos(seed, 15);
+    std::printf("seed %llu: start cos %.3f, reorient %.3f, random %.3f\n", static_cast<unsigned long long>(seed),
+                r.response.start_cos, mpc, rnd);
+    mpc_sum += mpc;
+    random_sum += rnd;
+    better += mpc > rnd;
+  }
+  EXPECT_GE(better, 6);
+  EXPECT_GT(mpc_sum / 8, random_sum / 8 + 0.15);
 }
 
 int main(int argc, char** argv) {
