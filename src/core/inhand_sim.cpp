@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "modex/core/action_map.h"
 #include "modex/core/error.h"
 #include "modex/core/input_checks.h"
 
@@ -40,19 +41,7 @@ void InHandSim::bindIds() {
 }
 
 bool InHandSim::setAction(const Eigen::VectorXd& action, std::string* reason) {
-  auto refuse = [&](const std::string& why) {
-    if (reason) *reason = why;
-    return false;
-  };
-  if (action.size() != actionDim()) {
-    return refuse("action has " + std::to_string(action.size()) + " values, hand '" + description().name +
-                  "' expects " + std::to_string(actionDim()));
-  }
-  for (int i = 0; i < action.size(); ++i) {
-    if (!std::isfinite(action[i])) {
-      return refuse("action[" + std::to_string(i) + "] (" + description().actuators[i] + ") is not finite");
-    }
-  }
+  if (!checkHandAction(action, description(), reason)) return false;
   action_ = action.cwiseMax(-1.0).cwiseMin(1.0);
   return true;
 }

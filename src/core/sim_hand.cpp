@@ -90,19 +90,7 @@ void SimHand::reset(std::uint64_t seed) {
 }
 
 bool SimHand::setAction(const Eigen::VectorXd& action, std::string* reason) {
-  auto refuse = [&](const std::string& why) {
-    if (reason) *reason = why;
-    return false;
-  };
-  if (action.size() != actionDim()) {
-    return refuse("action has " + std::to_string(action.size()) + " values, hand '" + description().name +
-                  "' expects " + std::to_string(actionDim()));
-  }
-  for (int i = 0; i < action.size(); ++i) {
-    if (!std::isfinite(action[i])) {
-      return refuse("action[" + std::to_string(i) + "] (" + description().actuators[i] + ") is not finite");
-    }
-  }
+  if (!checkHandAction(action, description(), reason)) return false;
   action_ = action.cwiseMax(-1.0).cwiseMin(1.0);
   applyControls();
   return true;

@@ -4,7 +4,6 @@
 // then evaluates every method, appending one row per finished cell to
 // <out>/cells/<hand>_<setting>.csv. A cell already there is not redone.
 // At the end the cells are merged into <out>/reach.csv and <out>/reach.md.
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -16,6 +15,7 @@
 #include <set>
 #include <sstream>
 
+#include "child_runs.h"
 #include "cli_args.h"
 #include "modex/core/explore.h"
 #include "modex/learn/trainer.h"
@@ -343,32 +343,9 @@ int evalReach(const Args& args, char** argv) {
   for (auto s = settings.rbegin(); s != settings.rend(); ++s) {
     for (auto h = hands.rbegin(); h != hands.rend(); ++h) groups.emplace_back(*h, *s);
   }
-  std::vector<pid_t> running;
-  int failures = 0;
-  auto reap = [&] {
-    int status = 0;
-    const pid_t p = wait(&status);
-    if (p > 0 && (!WIFEXITED(status) || WEXITSTATUS(status) != 0)) ++failures;
-    running.erase(std::remove(running.begin(), running.end(), p), running.end());
-  };
-  for (const auto& [h, s] : groups) {
-    while (static_cast<int>(running.size()) >= jobs) reap();
-    const pid_t child = fork();
-    if (child == 0) {
-      std::vector<std::string> argstr;
-      for (int i = 0; argv[i]; ++i) argstr.push_back(argv[i]);
-      argstr.push_back("--group");
-      argstr.push_back(h + "," + s);
-      std::vector<char*> cargv;
-      for (auto& a : argstr) cargv.push_back(a.data());
-      cargv.push_back(nullptr);
-      setenv("OPENBLAS_NUM_THREADS", "1", 1);
-      execv("/proc/self/exe", cargv.data());
-      _exit(127);
-    }
-    running.push_back(child);
-  }
-  while (!running.empty()) reap();
+  std::vector<std::string> items;
+  for (const auto& [h, s] : groups) items.push_back(h + "," + s);
+  const int failures = runAsChildren(argv, "group", items, jobs);
   writeReport(out);
   const double minutes = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 60;
   std::printf("eval reach: %zu groups, %d failed, %.1f minutes with %d jobs; wrote %s and %s\n", groups.size(),

@@ -6,7 +6,6 @@
 //   hand_model.modex                 the pretrained hand model (shared by the factorized runs)
 //   <task>_<method>_s<seed>/         one run's state (runInHandLoop)
 // and of --out (committed): inhand_cells/<run>.csv per run, inhand.csv merged.
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -15,6 +14,7 @@
 #include <fstream>
 #include <thread>
 
+#include "child_runs.h"
 #include "cli_args.h"
 #include "modex/plan/inhand_study.h"
 
@@ -175,32 +175,7 @@ int evalInHand(const Args& args, char** argv) {
   for (const auto& t : tasks)
     for (const auto& s : seeds)
       for (const auto& m : methods) work.push_back(t + "," + m + "," + s);
-  std::vector<pid_t> running;
-  int failures = 0;
-  auto reap = [&] {
-    int status = 0;
-    const pid_t p = wait(&status);
-    if (p > 0 && (!WIFEXITED(status) || WEXITSTATUS(status) != 0)) ++failures;
-    running.erase(std::remove(running.begin(), running.end(), p), running.end());
-  };
-  for (const auto& w : work) {
-    while (static_cast<int>(running.size()) >= jobs) reap();
-    const pid_t child = fork();
-    if (child == 0) {
-      std::vector<std::string> argstr;
-      for (int i = 0; argv[i]; ++i) argstr.push_back(argv[i]);
-      argstr.push_back("--run");
-      argstr.push_back(w);
-      std::vector<char*> cargv;
-      for (auto& a : argstr) cargv.push_back(a.data());
-      cargv.push_back(nullptr);
-      setenv("OPENBLAS_NUM_THREADS", "1", 1);  // one core per run, no oversubscription
-      execv("/proc/self/exe", cargv.data());
-      _exit(127);
-    }
-    running.push_back(child);
-  }
-  while (!running.empty()) reap();
+  const int failures = runAsChildren(argv, "run", work, jobs);
   mergeCells(out);
   std::printf("eval inhand: %zu runs, %d failed; rows in %s\n", work.size(), failures,
               (out / "inhand.csv").c_str());
