@@ -119,6 +119,17 @@ TEST(InHandLearn, TrainingLowersTheLossAndWarmStarts) {
   const double second = l.train(randomData()).validation_loss;  // continues from the first
   EXPECT_LT(second, first);
   EXPECT_EQ(l.trainCalls(), 2);
+  // a callback sees every epoch and may stop the training (trainer_node's cancel)
+  std::vector<int> seen;
+  const auto r = l.train(randomData(), false, [&](int epoch, int epochs, double loss, double) {
+    seen.push_back(epoch);
+    EXPECT_EQ(epochs, 3);
+    EXPECT_TRUE(std::isfinite(loss));
+    return epoch < 2;
+  });
+  EXPECT_EQ(seen, (std::vector<int>{1, 2}));
+  EXPECT_EQ(r.epochs, 2);
+  EXPECT_TRUE(r.stopped);
 }
 
 TEST(InHandLearn, HandModelsOfAnotherKindAreRefusedNamingTheMismatch) {

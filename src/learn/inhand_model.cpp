@@ -272,7 +272,8 @@ void InHandLearner::makeOptimizer() {
       trainable, torch::optim::AdamOptions(config_.learning_rate).weight_decay(config_.weight_decay));
 }
 
-InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalise) {
+InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalise,
+                                       const InHandEpochCallback& on_epoch) {
   checkInHandData(all, "the training data");
   all.validate("in-hand training data");
   torch::set_num_threads(config_.threads);
@@ -308,6 +309,7 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
   std::vector<int64_t> order(n);
   double loss_sum = 0;
   InHandTrainReport r;
+  r.epochs = 0;
   for (int epoch = 0; epoch < config_.epochs; ++epoch) {
     net_->train();
     std::iota(order.begin(), order.end(), 0);
@@ -324,11 +326,16 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
       loss_sum += loss.item<double>() * static_cast<double>(idx.size(0));
     }
     r.train_loss = loss_sum / static_cast<double>(n);
+    r.epochs = epoch + 1;
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (on_epoch && !on_epoch(epoch + 1, config_.epochs, r.train_loss, elapsed)) {
+      r.stopped = epoch + 1 < config_.epochs;
+      break;
+    }
   }
   ++calls_;
   net_->eval();
   torch::NoGradGuard no_grad;
-  r.epochs = config_.epochs;
   r.train_windows = n;
   r.validation_windows = va.starts.size(0);
   if (va.starts.size(0) > 0) r.validation_loss = windowLoss(net_, va, va.starts, h, config_.discount).item<double>();

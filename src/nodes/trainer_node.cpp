@@ -295,7 +295,18 @@ class TrainerNode {
         if (!req.hidden.empty()) hidden.assign(req.hidden.begin(), req.hidden.end());
         learner = std::make_unique<learn::InHandLearner>(method, task, hidden, hand.get(), cfg);
       }
-      const learn::InHandTrainReport r = learner->train(data);
+      const learn::InHandTrainReport r =
+          learner->train(data, false, [&](int epoch, int epochs, double loss, double elapsed) {
+            modex::TrainProgress p;
+            p.job = req.output;
+            p.epoch = epoch;
+            p.epochs = epochs;
+            p.train_loss = loss;
+            p.elapsed_s = elapsed;
+            p.eta_s = elapsed / epoch * (epochs - epoch);
+            progress_pub_.publish(p);
+            return !cancel_.load();
+          });
       learner->save(learner_path);
       learner->saveModel(req.output);
       res.success = true;
@@ -303,7 +314,8 @@ class TrainerNode {
       res.validation_loss = r.validation_loss;
       res.message = "wrote " + req.output + " (in-hand " + req.method + ", " + std::to_string(data.size()) +
                     " transitions, " + std::to_string(r.epochs) + " epochs" +
-                    (continued ? ", continued from " + learner_path : "") + ", held-out object error " +
+                    (continued ? ", continued from " + learner_path : "") +
+                    (r.stopped ? ", cancelled: the model as it stood after that epoch" : "") + ", held-out object error " +
                     number(100 * r.validation_object_mae_m) + " cm)";
       ROS_INFO("trainer_node: %s", res.message.c_str());
     } catch (const std::exception& e) {

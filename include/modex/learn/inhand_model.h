@@ -12,6 +12,7 @@
 #pragma once
 #include <torch/torch.h>
 
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -94,7 +95,12 @@ struct InHandTrainReport {
   double validation_axis_mae = 0;      // one-step |object axis error|, mean over held-out pairs
   long train_windows = 0, validation_windows = 0;
   double seconds = 0;
+  bool stopped = false;  // the callback asked to stop before config.epochs
 };
+
+// Called after each epoch (1-based) with the epoch's mean training loss;
+// returning false stops the training after that epoch.
+using InHandEpochCallback = std::function<bool(int epoch, int epochs, double train_loss, double elapsed_s)>;
 
 // A model being learned online: the network and Adam's state persist between
 // train() calls (warm start), and both are saved in checkpoints.
@@ -110,7 +116,8 @@ class InHandLearner {
   // fixes the normaliser from these data (later calls keep it, so the warm-started
   // net's inputs keep their meaning) unless `renormalise`, the authors' choice.
   // In-hand data only: a reach data set or other dims are refused.
-  InHandTrainReport train(const TransitionSet& data, bool renormalise = false);
+  InHandTrainReport train(const TransitionSet& data, bool renormalise = false,
+                          const InHandEpochCallback& on_epoch = nullptr);
 
   const InHandModelInfo& info() const { return info_; }
   InHandNet& net() { return net_; }
