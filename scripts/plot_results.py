@@ -99,24 +99,31 @@ def inhand(out):
     r = rows(path)
     for task in sorted({x["task"] for x in r}):
         metric = "task_reward" if task == "target2" else "success_rate"
-        fig, ax = plt.subplots(figsize=(6, 4))
+        fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4))
         for method in ["ours", "ours_end2end", "pddm", "pddm_msl"]:
             for seed in sorted({x["seed"] for x in r if x["task"] == task and x["method"] == method}):
-                pts = [(int(x["transitions"]), float(x[metric])) for x in r
-                       if x["task"] == task and x["method"] == method and x["seed"] == seed]
-                if pts:
-                    ax.plot(*zip(*sorted(pts)), marker="o", ms=3, label="%s (seed %s)" % (method, seed))
+                sel = sorted((int(x["transitions"]), float(x[metric]), float(x["drop_rate"])) for x in r
+                             if x["task"] == task and x["method"] == method and x["seed"] == seed)
+                if sel:
+                    t, y, d = zip(*sel)
+                    label = "%s (seed %s)" % (method, seed)
+                    ax.plot(t, y, marker="o", ms=3, label=label)
+                    ax2.plot(t, d, marker="o", ms=3, label=label)
         if task in PAPER_INHAND:
             lx, y = PAPER_INHAND[task]
             ax.plot([10 ** lx], [y], "k*", ms=12, label="paper, Ours")
         if task == "target2":
             lx, y = PAPER_TARGET2_REWARD
             ax.plot([10 ** lx], [y], "k*", ms=12, label="paper, Ours")
-        ax.set_xscale("log")
-        ax.set_xlabel("transitions the model was trained on")
+        for a in (ax, ax2):
+            a.set_xscale("log")
+            a.set_xlabel("transitions the model was trained on")
+            a.grid(True, which="both", alpha=0.3)
         ax.set_ylabel("task reward" if metric == "task_reward" else "success rate (planner episodes)")
+        ax2.set_ylabel("drop rate (planner episodes)")
+        ax2.set_ylim(-0.05, 1.05)
         ax.set_title("In-hand reorientation: %s" % task)
-        ax.grid(True, which="both", alpha=0.3)
+        ax2.set_title("objects dropped")
         ax.legend(fontsize=8)
         fig.tight_layout()
         fig.savefig(os.path.join(out, "inhand_%s.png" % task), dpi=110)
