@@ -82,18 +82,14 @@ InHandModelInfo InHandModelInfo::fromJson(const nlohmann::json& j, const std::st
 }
 
 // ------------------------------------------------------------------ network
-InHandNetImpl::InHandNetImpl(const InHandModelInfo& info, const InternalModel* hand_model)
+InHandNetImpl::InHandNetImpl(const InHandModelInfo& info, const ModelInfo* hand_architecture)
     : factorized(isFactorized(info.method)) {
   if (factorized) {
-    if (!hand_model) throw Error("method '" + inhandMethodName(info.method) + "' needs the pretrained hand model");
-    const ModelInfo& h = hand_model->info();
-    hand = register_module("hand", Mlp(h.inputs(), h.hidden, h.outputs()));
-    {
-      torch::NoGradGuard no_grad;
-      auto from = const_cast<InternalModel*>(hand_model)->net()->parameters();
-      auto to = hand->parameters();
-      for (size_t i = 0; i < to.size(); ++i) to[i].copy_(from[i]);
+    if (!hand_architecture) {
+      throw Error("method '" + inhandMethodName(info.method) + "' needs the pretrained hand model");
     }
+    const ModelInfo& h = *hand_architecture;
+    hand = register_module("hand", Mlp(h.inputs(), h.hidden, h.outputs()));
     external = register_module("external", Mlp(info.state_dim, info.hidden, info.state_dim));
     // the affine maps between this model's normalisation and the hand model's;
     // buffers, so they travel with the module (zero until the normaliser is set)
@@ -255,7 +251,13 @@ InHandLearner::InHandLearner(InHandMethod method, const std::string& task, const
     info_.hand_model = hand_model->info().toJson();
   }
   torch::manual_seed(config_.seed);
-  net_ = InHandNet(info_, hand_model);
+  net_ = InHandNet(info_, hand_model ? &hand_model->info() : nullptr);
+  if (net_->factorized) {  // a copy of the pretrained weights: the caller's model stays as it was
+    torch::NoGradGuard no_grad;
+    auto from = const_cast<InternalModel*>(hand_model)->net()->parameters();
+    auto to = net_->hand->parameters();
+    for (size_t i = 0; i < to.size(); ++i) to[i].copy_(from[i]);
+  }
   makeOptimizer();
 }
 
@@ -387,12 +389,12 @@ void readNet(const std::string& blob, InHandNet& net, torch::optim::Adam* opt, c
   }
 }
 
-// A factorized net is rebuilt from the hand model info it records (weights come from the blob).
+// The layers of a saved model (its weights are then read from the blob); a
+// factorized one takes its hand model's architecture from the info it records.
 InHandNet rebuild(const InHandModelInfo& info) {
   if (!isFactorized(info.method)) return InHandNet(info, nullptr);
-  ModelInfo h = ModelInfo::fromJson(info.hand_model, "the recorded hand model");
-  InternalModel placeholder(h, Mlp(h.inputs(), h.hidden, h.outputs()));
-  return InHandNet(info, &placeholder);
+  const ModelInfo h = ModelInfo::fromJson(info.hand_model, "the recorded hand model");
+  return InHandNet(info, &h);
 }
 }  // namespace
 

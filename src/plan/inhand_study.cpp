@@ -167,12 +167,20 @@ learn::TrainResult pretrainInHandHandModel(const InHandHandPretrainConfig& c, co
 }
 
 // ---------------------------------------------------------------- episodes
+namespace {
+TransitionSet emptyInHandSet() {
+  TransitionSet d;
+  d.hand = "myohand";
+  d.setting = Setting::kSequential;
+  d.state_dim = kInHandStateDim;
+  d.action_dim = 39;
+  return d;
+}
+}  // namespace
+
 InHandEpisode runInHandEpisode(InHandEnv& env, InHandMpc* mpc, std::uint64_t seed, std::int32_t episode_id) {
   InHandEpisode ep;
-  ep.transitions.hand = "myohand";
-  ep.transitions.setting = Setting::kSequential;
-  ep.transitions.state_dim = kInHandStateDim;
-  ep.transitions.action_dim = env.actionDim();
+  ep.transitions = emptyInHandSet();
   Eigen::VectorXd s = env.reset(seed);
   ep.variant = env.variant();
   ep.start_cos = env.outcome().cos;
@@ -320,14 +328,6 @@ struct RunState {
   }
 };
 
-TransitionSet emptyInHandSet() {
-  TransitionSet d;
-  d.hand = "myohand";
-  d.setting = Setting::kSequential;
-  d.state_dim = kInHandStateDim;
-  d.action_dim = 39;
-  return d;
-}
 
 }  // namespace
 

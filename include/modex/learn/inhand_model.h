@@ -49,9 +49,10 @@ struct InHandModelInfo {
 
 // The network in normalised state space: next_n = f(state_n, action).
 struct InHandNetImpl : torch::nn::Module {
-  // Factorized methods need the hand model (its net is copied, so the caller's
-  // stays as it was); monolithic ones get hand_model = nullptr.
-  InHandNetImpl(const InHandModelInfo& info, const InternalModel* hand_model);
+  // The layers only: factorized methods need the hand model's architecture
+  // (its weights come from the caller: a copy of the pretrained model, or a
+  // saved file); monolithic ones get hand_architecture = nullptr.
+  InHandNetImpl(const InHandModelInfo& info, const ModelInfo* hand_architecture);
   torch::Tensor forward(const torch::Tensor& state_n, const torch::Tensor& action);
   // The hand model's own normalisation, as affine maps from and to this model's:
   // hand_n = state_n[:15] * to_hand_scale + to_hand_shift, and back.
