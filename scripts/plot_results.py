@@ -109,6 +109,12 @@ def inhand(out):
                     label = "%s (seed %s)" % (method, seed)
                     ax.plot(t, y, marker="o", ms=3, label=label)
                     ax2.plot(t, d, marker="o", ms=3, label=label)
+        # SIM+CEM learns nothing (transitions 0): a level line, the planner with a perfect model
+        for x in r:
+            if x["task"] == task and x["method"] == "sim_cem":
+                for a, v in ((ax, float(x[metric])), (ax2, float(x["drop_rate"]))):
+                    a.axhline(v, color="grey", ls="--", lw=1,
+                              label="sim_cem (seed %s, %s episodes)" % (x["seed"], x["episodes"]))
         if task in PAPER_INHAND:
             lx, y = PAPER_INHAND[task]
             ax.plot([10 ** lx], [y], "k*", ms=12, label="paper, Ours")

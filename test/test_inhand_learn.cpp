@@ -266,6 +266,66 @@ TEST(InHandPlan, MpcGivesBoundedFiniteActionsAndRefusesBadStates) {
   EXPECT_THROW(mpc.act(s, env.goalPosition(), Eigen::Vector3d::Zero()), Error);
 }
 
+// SIM+CEM's rollouts are the environment's own steps, from the live episode's
+// state, and leave that episode untouched; any thread count gives the same.
+TEST(InHandPlan, SimRolloutIsTheEnvironmentsOwnStepsAndLeavesTheEpisodeAlone) {
+  InHandEnv env("reorient8");
+  env.reset(5, "capsule_large");
+  for (int t = 0; t < 3; ++t) env.step(Eigen::VectorXd::Constant(39, 0.3));  // a state with velocities
+  const Eigen::VectorXd before = env.state();
+  const int n = 5, h = 4;
+  torch::manual_seed(11);
+  const torch::Tensor actions = torch::rand({n, h, 39}) * 2 - 1;
+  torch::Tensor traj1, traj3;
+  plan::InHandSimDynamics one(&env, 1), three(&env, 3);
+  one.rollout(torch::zeros({21}), actions, &traj1);
+  three.rollout(torch::zeros({21}), actions, &traj3);
+  ASSERT_EQ(traj1.sizes(), (std::vector<int64_t>{n, h, 21}));
+  EXPECT_TRUE(torch::equal(traj1, traj3));
+  EXPECT_EQ(env.state(), before);
+  EXPECT_EQ(env.steps(), 3);
+  // sample 2 executed for real gives the same states
+  for (int t = 0; t < h; ++t) {
+    const torch::Tensor at = actions[2][t].to(torch::kFloat64).contiguous();
+    const InHandStep st = env.step(Eigen::Map<const Eigen::VectorXd>(at.data_ptr<double>(), 39));
+    for (int k = 0; k < 21; ++k) EXPECT_NEAR(traj1[2][t][k].item<float>(), st.state[k], 1e-6) << "step " << t;
+  }
+  // another variant after a reset: the workers follow the episode's model
+  env.reset(6, "box_small");
+  one.rollout(torch::zeros({21}), actions, &traj1);
+  EXPECT_NEAR(traj1[0][0][17].item<float>(), env.state()[17], 0.01);  // the small box's height, not the capsule's
+  EXPECT_THROW(plan::InHandSimDynamics(nullptr, 1), Error);
+}
+
+TEST(InHandLoop, SimCemRowIsWellFormedAndResumable) {
+  plan::InHandLoopConfig cfg;
+  cfg.task = "reorient8";
+  cfg.planner_episodes = 2;
+  cfg.planner.samples = 16;
+  cfg.planner.iterations = 1;
+  cfg.planner.horizon = 2;
+  cfg.planner.elites = 4;
+  cfg.env.max_steps = 4;
+  cfg.run_dir = scratch("simcem").string();
+  std::atomic<bool> stop{false};
+  int calls = 0;
+  auto progress = [&](const plan::InHandProgress&) {
+    if (++calls == 1) stop = true;  // polled before the next episode: the first one runs
+  };
+  plan::InHandIterationRow r = plan::runInHandSimCem(cfg, 2, progress, &stop);
+  EXPECT_EQ(r.episodes, 1);
+  r = plan::runInHandSimCem(cfg, 2);  // resumes: the second episode only
+  EXPECT_EQ(r.episodes, 2);
+  EXPECT_EQ(r.method, "sim_cem");
+  EXPECT_EQ(r.transitions, 0);
+  EXPECT_GE(r.success_rate, 0.0);
+  EXPECT_LE(r.success_rate, 1.0);
+  EXPECT_GT(r.ms_per_plan_step, 0.0);
+  EXPECT_TRUE(std::isfinite(r.task_reward));
+  cfg.planner.samples = 32;  // another configuration: refused
+  EXPECT_THROW(plan::runInHandSimCem(cfg, 1), Error);
+}
+
 TEST(InHandLoop, TwoIterationsRunEndToEndAndResumeAfterAStop) {
   const fs::path dir = scratch("loop");
   const fs::path hand_file = scratch("hand.modex");

@@ -504,12 +504,7 @@ InHandStep InHandEnv::step(const Eigen::VectorXd& action) {
     }
   }
   const mjModel* m = mj();
-  for (int i = 0; i < actionDim(); ++i) {
-    const int id = model_->actuators[i];
-    const double lo = m->actuator_ctrlrange[2 * id], hi = m->actuator_ctrlrange[2 * id + 1];
-    const double c = actionToControl(model_->hand().action_map, action[i], lo, hi);
-    data_->ctrl[id] = m->actuator_ctrllimited[id] ? std::clamp(c, lo, hi) : c;
-  }
+  writeControls(action.data(), data_);
   for (int f = 0; f < options_.frames_per_step; ++f) mj_step(m, data_);
   ++steps_;
   InHandStep s;
@@ -521,18 +516,30 @@ InHandStep InHandEnv::step(const Eigen::VectorXd& action) {
   return s;
 }
 
-Eigen::VectorXd InHandEnv::state() const {
+void InHandEnv::writeControls(const double* action, mjData* d) const {
+  const mjModel* m = mj();
+  for (int i = 0; i < actionDim(); ++i) {
+    const int id = model_->actuators[i];
+    const double lo = m->actuator_ctrlrange[2 * id], hi = m->actuator_ctrlrange[2 * id + 1];
+    const double c = actionToControl(model_->hand().action_map, action[i], lo, hi);
+    d->ctrl[id] = m->actuator_ctrllimited[id] ? std::clamp(c, lo, hi) : c;
+  }
+}
+
+Eigen::VectorXd InHandEnv::state() const { return stateOf(data_); }
+
+Eigen::VectorXd InHandEnv::stateOf(const mjData* d) const {
   Eigen::VectorXd s(kInHandStateDim);
   for (size_t k = 0; k < model_->fingertip_sites.size(); ++k) {
-    s.segment<3>(3 * k) = vec3(data_->site_xpos + 3 * model_->fingertip_sites[k]);
+    s.segment<3>(3 * k) = vec3(d->site_xpos + 3 * model_->fingertip_sites[k]);
   }
-  s.segment<3>(kInHandObjectPos) = vec3(data_->xpos + 3 * model_->object_body);
+  s.segment<3>(kInHandObjectPos) = vec3(d->xpos + 3 * model_->object_body);
   if (options_.axis == InHandAxis::kUnit) {
-    const double* r = data_->xmat + 9 * model_->object_body;
+    const double* r = d->xmat + 9 * model_->object_body;
     s.segment<3>(kInHandObjectAxis) = Eigen::Vector3d(r[2], r[5], r[8]);
   } else {
     s.segment<3>(kInHandObjectAxis) =
-        (vec3(data_->site_xpos + 3 * model_->top_site) - vec3(data_->site_xpos + 3 * model_->bot_site)) / 0.07;
+        (vec3(d->site_xpos + 3 * model_->top_site) - vec3(d->site_xpos + 3 * model_->bot_site)) / 0.07;
   }
   return s;
 }

@@ -188,8 +188,81 @@ InHandMpc::InHandMpc(std::shared_ptr<learn::LearnedInHandModel> model, PlannerCo
                      InHandCostConfig cost, int threads)
     : cfg_(config), cost_cfg_(cost) {
   cfg_.validate(Method::kFmCem);
-  dynamics_ = std::make_unique<InHandDynamics>(std::move(model), threads);
+  auto learned = std::make_unique<InHandDynamics>(std::move(model), threads);
+  learned_ = learned.get();
+  dynamics_ = std::move(learned);
   cem_ = std::make_unique<CemOptimizer>(cfg_);
+}
+
+InHandMpc::InHandMpc(std::unique_ptr<Dynamics> dynamics, PlannerConfig config, InHandCostConfig cost)
+    : cfg_(config), cost_cfg_(cost), dynamics_(std::move(dynamics)) {
+  if (!dynamics_ || dynamics_->stateDim() != kInHandStateDim) {
+    throw Error("in-hand planner: the dynamics must be in-hand dynamics (21-d states)");
+  }
+  cfg_.validate(Method::kFmCem);
+  cem_ = std::make_unique<CemOptimizer>(cfg_);
+}
+
+InHandDynamics& InHandMpc::dynamics() {
+  if (!learned_) throw Error("in-hand planner: this planner plans through the simulator, not a learned model");
+  return *learned_;
+}
+
+// ------------------------------------------------------------------------- SIM+CEM
+InHandSimDynamics::InHandSimDynamics(const InHandEnv* env, int threads) : env_(env) {
+  if (!env_) throw Error("in-hand SIM+CEM needs the episode's environment");
+  if (env_->options().hand_only) throw Error("in-hand SIM+CEM: a hand-only environment has no object to plan for");
+  workers_.assign(std::max(1, threads), nullptr);
+}
+
+InHandSimDynamics::~InHandSimDynamics() {
+  for (mjData* d : workers_)
+    if (d) mj_deleteData(d);
+}
+
+void InHandSimDynamics::rollout(const torch::Tensor&, const torch::Tensor& actions, torch::Tensor* traj) {
+  const mjModel* m = env_->mjmodel();
+  if (m != bound_) {  // a reset drew another variant: new data for its model
+    for (mjData*& d : workers_) {
+      if (d) mj_deleteData(d);
+      d = mj_makeData(m);
+      if (!d) throw Error("MuJoCo: cannot allocate mjData for in-hand SIM+CEM");
+    }
+    bound_ = m;
+  }
+  const int64_t n = actions.size(0), h = actions.size(1), a = actions.size(2);
+  if (a != actionDim()) throw Error("in-hand SIM+CEM: actions have " + std::to_string(a) + " values, expected 39");
+  if (!traj->defined() || traj->size(0) != n || traj->size(1) != h) *traj = torch::empty({n, h, kInHandStateDim});
+  const torch::Tensor acts = actions.contiguous();
+  const float* in = acts.data_ptr<float>();
+  float* out = traj->data_ptr<float>();
+  const mjData* start = env_->mjdata();
+  const int frames = env_->options().frames_per_step;
+  auto work = [&](size_t w) {
+    mjData* d = workers_[w];
+    std::vector<double> action(a);
+    for (int64_t i = static_cast<int64_t>(w); i < n; i += static_cast<int64_t>(workers_.size())) {
+      d->time = start->time;
+      std::copy(start->qpos, start->qpos + m->nq, d->qpos);
+      std::copy(start->qvel, start->qvel + m->nv, d->qvel);
+      std::copy(start->act, start->act + m->na, d->act);
+      std::copy(start->qacc_warmstart, start->qacc_warmstart + m->nv, d->qacc_warmstart);
+      std::copy(start->mocap_pos, start->mocap_pos + 3 * m->nmocap, d->mocap_pos);
+      std::copy(start->mocap_quat, start->mocap_quat + 4 * m->nmocap, d->mocap_quat);
+      for (int64_t t = 0; t < h; ++t) {
+        const float* at = in + (i * h + t) * a;
+        for (int64_t k = 0; k < a; ++k) action[k] = std::isfinite(at[k]) ? at[k] : 0.0;
+        env_->writeControls(action.data(), d);
+        for (int f = 0; f < frames; ++f) mj_step(m, d);
+        const Eigen::VectorXd s = env_->stateOf(d);
+        for (int k = 0; k < kInHandStateDim; ++k) out[(i * h + t) * kInHandStateDim + k] = static_cast<float>(s[k]);
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (size_t w = 1; w < workers_.size() && static_cast<int64_t>(w) < n; ++w) pool.emplace_back(work, w);
+  work(0);
+  for (auto& t : pool) t.join();
 }
 
 void InHandMpc::reseed(std::uint64_t seed) {

@@ -282,7 +282,8 @@ nlohmann::json InHandLoopConfig::toJson() const {
           {"horizon", train.horizon},
           {"discount", train.discount},
           {"planner", {{"horizon", planner.horizon}, {"samples", planner.samples}, {"elites", planner.elites},
-                       {"iterations", planner.iterations}, {"beta", planner.beta}, {"warm_start", planner.warm_start}}},
+                       {"iterations", planner.iterations}, {"beta", planner.beta}, {"warm_start", planner.warm_start},
+                       {"execute_mean", planner.execute_mean}}},
           {"cost", {{"gamma", cost.gamma}, {"position_weight", cost.position_weight},
                     {"orientation_weight", cost.orientation_weight}, {"drop_weight", cost.drop_weight}}},
           {"randomise_object_pose", env.randomise_object_pose},
@@ -328,6 +329,36 @@ struct RunState {
   }
 };
 
+// One finished episode as the run's state keeps it.
+nlohmann::json episodeJson(const InHandEpisode& ep, bool planned, double seconds) {
+  return {{"planned", planned},     {"solved", ep.solved},       {"dropped", ep.dropped},
+          {"reward", ep.reward},     {"start_cos", ep.start_cos}, {"final_cos", ep.final_cos},
+          {"best_cos", ep.best_cos}, {"steps", ep.steps},         {"plan_ms", ep.plan_ms},
+          {"variant", ep.variant},   {"seconds", seconds}};
+}
+
+// A row's episode statistics, over the planner episodes of `episodes` (episodeJson's).
+InHandIterationRow summariseEpisodes(const nlohmann::json& episodes) {
+  InHandIterationRow row;
+  std::vector<double> ms;
+  for (const auto& c : episodes) {
+    row.rollout_s += c.value("seconds", 0.0);
+    if (!c.value("planned", false)) continue;
+    ++row.episodes;
+    row.success_rate += c.value("solved", false) ? 1 : 0;
+    row.drop_rate += c.value("dropped", false) ? 1 : 0;
+    row.task_reward += c.value("reward", 0.0);
+    row.final_cos += c.value("final_cos", 0.0);
+    ms.push_back(c.value("plan_ms", 0.0));
+  }
+  const double n = std::max(1, row.episodes);
+  row.success_rate /= n;
+  row.drop_rate /= n;
+  row.task_reward /= n;
+  row.final_cos /= n;
+  row.ms_per_plan_step = median(ms);
+  return row;
+}
 
 }  // namespace
 
@@ -472,39 +503,18 @@ std::vector<InHandIterationRow> runInHandLoop(const InHandLoopConfig& given, con
       }
       ++st.next_episode_id;
       pending.append(ep.transitions, "an episode");
-      st.current.push_back({{"planned", planned}, {"solved", ep.solved}, {"dropped", ep.dropped},
-                            {"reward", ep.reward}, {"start_cos", ep.start_cos}, {"final_cos", ep.final_cos},
-                            {"best_cos", ep.best_cos}, {"steps", ep.steps},
-                            {"plan_ms", ep.plan_ms}, {"variant", ep.variant},
-                            {"seconds", secondsSince(t0)}});
+      st.current.push_back(episodeJson(ep, planned, secondsSince(t0)));
       st.episodes_done = e + 1;
       saveTransitions(pending_path.string(), pending);
       saveState();
     }
     // the iteration's row: over its planner episodes
-    InHandIterationRow row;
+    InHandIterationRow row = summariseEpisodes(st.current);
     row.task = cfg.task;
     row.method = learn::inhandMethodName(cfg.method);
     row.iteration = st.iteration;
     row.transitions = st.train_report.value("transitions", 0L);
     row.seed = cfg.seed;
-    std::vector<double> ms;
-    for (const auto& c : st.current) {
-      row.rollout_s += c.value("seconds", 0.0);
-      if (!c.value("planned", false)) continue;
-      ++row.episodes;
-      row.success_rate += c.value("solved", false) ? 1 : 0;
-      row.drop_rate += c.value("dropped", false) ? 1 : 0;
-      row.task_reward += c.value("reward", 0.0);
-      row.final_cos += c.value("final_cos", 0.0);
-      ms.push_back(c.value("plan_ms", 0.0));
-    }
-    const double n = std::max(1, row.episodes);
-    row.success_rate /= n;
-    row.drop_rate /= n;
-    row.task_reward /= n;
-    row.final_cos /= n;
-    row.ms_per_plan_step = median(ms);
     row.validation_loss = st.train_report.value("validation_loss", 0.0);
     row.validation_object_error_m = st.train_report.value("validation_object_error_m", 0.0);
     row.train_s = st.train_report.value("seconds", 0.0);
@@ -523,6 +533,65 @@ std::vector<InHandIterationRow> runInHandLoop(const InHandLoopConfig& given, con
   report("done", 0, 0);
   saveState();
   return st.rows;
+}
+
+// ---------------------------------------------------------------- SIM+CEM
+InHandIterationRow runInHandSimCem(const InHandLoopConfig& given, int threads, const InHandProgressCallback& progress,
+                                   const std::atomic<bool>* stop) {
+  InHandLoopConfig cfg = given;
+  if (cfg.run_dir.empty()) throw Error("in-hand SIM+CEM: run_dir is required (it keeps the run's state)");
+  inhandTable().task(cfg.task);
+  if (cfg.planner_episodes < 1) throw Error("in-hand SIM+CEM: planner episodes must be >= 1");
+  cfg.planner.validate(Method::kFmCem);
+  const fs::path dir = cfg.run_dir, progress_path = dir / "progress.json";
+  fs::create_directories(dir);
+  nlohmann::json fingerprint = cfg.toJson();
+  fingerprint["method"] = "sim_cem";
+  for (const char* k : {"hidden", "epochs", "batch_size", "learning_rate", "horizon", "discount", "renormalise",
+                        "initial_random_episodes", "random_episodes"}) {
+    fingerprint.erase(k);  // no learning: these do not change the result
+  }
+  nlohmann::json episodes = nlohmann::json::array();
+  double seconds_before = 0;
+  if (fs::exists(progress_path)) {
+    const nlohmann::json j = readJson(progress_path);
+    if (j.value("config", nlohmann::json()) != fingerprint) {
+      throw Error("run directory " + dir.string() + " belongs to another configuration (" +
+                  j.value("config", nlohmann::json()).dump() + "); use another directory or delete it");
+    }
+    episodes = j.at("episodes");
+    seconds_before = j.value("seconds", 0.0);
+  }
+  InHandEnv env(cfg.task, cfg.env);
+  InHandMpc mpc(std::make_unique<InHandSimDynamics>(&env, threads), cfg.planner, cfg.cost);
+  const auto t_start = std::chrono::steady_clock::now();
+  for (int e = static_cast<int>(episodes.size()); e < cfg.planner_episodes; ++e) {
+    if (stop && stop->load()) break;
+    if (progress) {
+      InHandProgress p;
+      p.phase = "rollouts";
+      p.episode = e;
+      p.episodes = cfg.planner_episodes;
+      p.iterations = 1;
+      p.elapsed_s = seconds_before + secondsSince(t_start);
+      const double per = e > 0 ? p.elapsed_s / e : -1;
+      p.eta_s = per < 0 ? -1 : per * (cfg.planner_episodes - e);
+      if (!episodes.empty()) p.last_success = summariseEpisodes(episodes).success_rate;
+      progress(p);
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    // the seeds of the loop's first iteration: the same variants, goals and poses
+    const InHandEpisode ep = runInHandEpisode(env, &mpc, episodeSeed(cfg.seed, 0, e, 0), e);
+    episodes.push_back(episodeJson(ep, true, secondsSince(t0)));
+    writeJsonAtomic(progress_path, {{"config", fingerprint},
+                                    {"episodes", episodes},
+                                    {"seconds", seconds_before + secondsSince(t_start)}});
+  }
+  InHandIterationRow row = summariseEpisodes(episodes);
+  row.task = cfg.task;
+  row.method = "sim_cem";
+  row.seed = cfg.seed;
+  return row;
 }
 
 }  // namespace modex::plan

@@ -231,7 +231,7 @@ PlanResult CemOptimizer::plan(const torch::Tensor& start, Dynamics& dyn, Cost& c
   torch::Tensor mean_traj;
   dyn.rollout(start, mean.unsqueeze(0), &mean_traj);
   const double mean_cost = cost.evaluate(mean_traj, mean.unsqueeze(0)).item<double>();
-  if (mean_cost <= best_cost) {
+  if (mean_cost <= best_cost || cfg_.execute_mean) {
     r.actions = mean.clone();
     r.predicted = mean_traj[0].clone();
     r.cost = mean_cost;

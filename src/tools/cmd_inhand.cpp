@@ -26,6 +26,8 @@ double medianOf(std::vector<double> v);
 
 namespace {
 
+bool isSimCem(const std::string& method) { return method == "sim_cem"; }
+
 // The paper's and the authors' choices where they differ (../shared/reference/inhand.md).
 void applyVariant(const Args& args, plan::InHandLoopConfig* c) {
   if (args.get("authors", "false") == "true") {
@@ -42,7 +44,7 @@ plan::InHandLoopConfig loopConfig(const Args& args, const std::string& task, con
                                   std::uint64_t seed, const fs::path& runs) {
   plan::InHandLoopConfig c;
   c.task = task;
-  c.method = learn::parseInHandMethod(method);
+  c.method = isSimCem(method) ? learn::InHandMethod::kPddm : learn::parseInHandMethod(method);  // sim_cem learns nothing
   c.seed = seed;
   c.train = learn::defaultInHandTrainConfig(c.method);
   c.train.seed = seed;
@@ -53,6 +55,10 @@ plan::InHandLoopConfig loopConfig(const Args& args, const std::string& task, con
   c.planner_episodes = static_cast<int>(args.number("planner-episodes", 40));
   c.random_episodes = static_cast<int>(args.number("random-episodes", 8));
   c.planner.samples = static_cast<int>(args.number("samples", c.planner.samples));
+  const std::string execute = args.get("execute", c.planner.execute_mean ? "mean" : "best");
+  if (execute != "mean" && execute != "best") throw Error("--execute must be mean or best, not '" + execute + "'");
+  c.planner.execute_mean = execute == "mean";
+  c.planner.warm_start = args.get("warm-start", c.planner.warm_start ? "true" : "false") == "true";
   applyVariant(args, &c);
   c.hand_model_path = args.get("hand-model", (runs / "hand_model.modex").string());
   c.run_dir = (runs / (task + "_" + method + "_s" + std::to_string(seed))).string();
@@ -77,22 +83,48 @@ void mergeCells(const fs::path& out) {
     if (e.path().extension() == ".csv") files.push_back(e.path());
   }
   std::sort(files.begin(), files.end());
-  std::ofstream f(out / "inhand.csv");
-  f << plan::inhandCsvHeader() << "\n";
-  for (const auto& p : files) {
-    std::ifstream in(p);
-    std::string line;
-    std::getline(in, line);  // header
-    while (std::getline(in, line)) {
-      if (!line.empty()) f << line << "\n";
+  // runs merge as they finish iterations, in parallel: each writes its own file, then renames it
+  const fs::path merged = out / "inhand.csv", tmp = merged.string() + "." + std::to_string(getpid()) + ".tmp";
+  {
+    std::ofstream f(tmp);
+    f << plan::inhandCsvHeader() << "\n";
+    for (const auto& p : files) {
+      std::ifstream in(p);
+      std::string line;
+      std::getline(in, line);  // header
+      while (std::getline(in, line)) {
+        if (!line.empty()) f << line << "\n";
+      }
     }
   }
+  fs::rename(tmp, merged);
+}
+
+
+// SIM+CEM: the planner through the simulator itself, on the loop's first-iteration episodes.
+int runSimCem(const Args& args, const plan::InHandLoopConfig& cfg, const fs::path& out) {
+  const std::string run = fs::path(cfg.run_dir).filename().string();
+  const int threads = static_cast<int>(args.number("threads", 1));
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto row = plan::runInHandSimCem(cfg, threads, [&](const plan::InHandProgress& p) {
+    std::printf("inhand %s episode=%d/%d success_so_far=%.3f elapsed_min=%.1f eta_min=%.0f\n", run.c_str(),
+                p.episode, p.episodes, p.last_success, p.elapsed_s / 60, p.eta_s < 0 ? -1.0 : p.eta_s / 60);
+    std::fflush(stdout);
+  });
+  writeCells(out, run, {row});
+  mergeCells(out);
+  std::printf("inhand %s row episodes=%d success_rate=%.3f task_reward=%.2f drop_rate=%.2f final_cos=%.3f "
+              "ms_per_plan_step=%.0f (%.1f min this session)\n",
+              run.c_str(), row.episodes, row.success_rate, row.task_reward, row.drop_rate, row.final_cos,
+              row.ms_per_plan_step, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 60);
+  return 0;
 }
 
 int runOne(const Args& args, const std::string& task, const std::string& method, std::uint64_t seed,
            const fs::path& out, const fs::path& runs) {
   torch::set_num_threads(1);
   const plan::InHandLoopConfig cfg = loopConfig(args, task, method, seed, runs);
+  if (isSimCem(method)) return runSimCem(args, cfg, out);
   const std::string run = fs::path(cfg.run_dir).filename().string();
   std::string last_phase;
   int last_iteration = -1;
@@ -134,7 +166,14 @@ int evalInHand(const Args& args, char** argv) {
   const auto methods = splitList(args.get("method", "ours,ours_end2end,pddm,pddm_msl"));
   const auto seeds = splitList(args.get("seeds", "0"));
   for (const auto& t : tasks) inhandTable().task(t);  // unknown task: refused, listing the known ones
-  for (const auto& m : methods) learn::parseInHandMethod(m);
+  for (const auto& m : methods) {
+    if (isSimCem(m)) continue;
+    try {
+      learn::parseInHandMethod(m);
+    } catch (const Error& e) {  // unknown: refused, listing the known ones
+      throw Error(std::string(e.what()) + "; or sim_cem (the planner through the simulator itself)");
+    }
+  }
   fs::create_directories(runs);
 
   if (args.options.count("run")) {  // a child: one run
@@ -143,7 +182,8 @@ int evalInHand(const Args& args, char** argv) {
   }
   // the hand model, once, before any run needs it
   bool factorized = false;
-  for (const auto& m : methods) factorized = factorized || learn::isFactorized(learn::parseInHandMethod(m));
+  for (const auto& m : methods)
+    factorized = factorized || (!isSimCem(m) && learn::isFactorized(learn::parseInHandMethod(m)));
   const std::string hand_path = args.get("hand-model", (runs / "hand_model.modex").string());
   if (factorized && !fs::exists(hand_path)) {
     plan::InHandHandPretrainConfig hc;

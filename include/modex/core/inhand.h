@@ -184,6 +184,13 @@ class InHandEnv {
   const InHandModel& model() const { return *model_; }
   mjData* mjdata() { return data_; }
   const mjData* mjdata() const { return data_; }
+  const mjModel* mjmodel() const { return mj(); }
+
+  // For rollouts on copies of this episode's mjData (SIM+CEM): the task state of
+  // such a copy, and an action's controls written into one (clipped and mapped as
+  // step() does; the caller checks the action).
+  Eigen::VectorXd stateOf(const mjData* d) const;
+  void writeControls(const double* action, mjData* d) const;
 
  private:
   void bind(std::shared_ptr<const InHandModel> model);

@@ -59,6 +59,24 @@ class InHandDynamics : public Dynamics {
   torch::Tensor mean_, std_;
 };
 
+// SIM+CEM for in-hand: the simulator itself as the model, an upper bound on what
+// the planner and cost can do with a perfect model. Every rollout starts from the
+// live episode's full mjData (hand, object, activations); one mjData per thread.
+class InHandSimDynamics : public Dynamics {
+ public:
+  InHandSimDynamics(const InHandEnv* env, int threads = 1);
+  ~InHandSimDynamics() override;
+  int stateDim() const override { return kInHandStateDim; }
+  int actionDim() const override { return env_->actionDim(); }
+  // `start` is ignored: the rollouts start from the episode's simulator state.
+  void rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* trajectory) override;
+
+ private:
+  const InHandEnv* env_;
+  const mjModel* bound_ = nullptr;   // the variant the workers' data belong to (a reset may change it)
+  std::vector<mjData*> workers_;
+};
+
 // The in-hand cost over a predicted trajectory: sum_t gamma^t [w_p |pos_t - goal_pos|
 // - w_r cos(axis_t, goal_axis) + w_d 1(|pos_t - goal_pos| > drop distance)], the
 // negative of the paper's reward. The authors' planner drops the position term
@@ -89,18 +107,23 @@ class InHandMpc {
  public:
   InHandMpc(std::shared_ptr<learn::LearnedInHandModel> model, PlannerConfig config = inhandPlannerConfig(),
             InHandCostConfig cost = {}, int threads = 1);
+  // Any in-hand dynamics (InHandSimDynamics: SIM+CEM).
+  InHandMpc(std::unique_ptr<Dynamics> dynamics, PlannerConfig config = inhandPlannerConfig(),
+            InHandCostConfig cost = {});
   // The action for the current state and goal; modex::Error for a wrong-sized or non-finite state.
   Eigen::VectorXd act(const Eigen::VectorXd& state, const Eigen::Vector3d& goal_position,
                       const Eigen::Vector3d& goal_axis, PlanResult* result = nullptr);
   void reseed(std::uint64_t seed);
   void resetEpisode() { cem_->resetMemory(); }
-  InHandDynamics& dynamics() { return *dynamics_; }
+  // The learned model's dynamics; modex::Error for SIM+CEM's.
+  InHandDynamics& dynamics();
   const PlannerConfig& config() const { return cfg_; }
 
  private:
   PlannerConfig cfg_;
   InHandCostConfig cost_cfg_;
-  std::unique_ptr<InHandDynamics> dynamics_;
+  std::unique_ptr<Dynamics> dynamics_;
+  InHandDynamics* learned_ = nullptr;
   std::unique_ptr<CemOptimizer> cem_;
 };
 

@@ -112,6 +112,15 @@ std::vector<InHandIterationRow> runInHandLoop(const InHandLoopConfig& config,
                                               const std::atomic<bool>* stop = nullptr,
                                               const InHandRowsCallback& on_iteration = nullptr);
 
+// SIM+CEM on the in-hand task: the loop's planner with the simulator itself as
+// the model (InHandSimDynamics), on the episodes (seeds, variants, goals) of the
+// loop's first iteration; no learning. One row (iteration 0, transitions 0): the
+// success the planner and cost reach with a perfect model. Resumable per episode
+// in config.run_dir; `threads` rollout threads.
+InHandIterationRow runInHandSimCem(const InHandLoopConfig& config, int threads,
+                                   const InHandProgressCallback& progress = nullptr,
+                                   const std::atomic<bool>* stop = nullptr);
+
 // Transition sets as files (the run's data), in the model container (CRC-checked).
 void saveTransitions(const std::string& path, const TransitionSet& data);
 TransitionSet loadTransitions(const std::string& path);

@@ -86,6 +86,10 @@ struct PlannerConfig {
   double initial_variance = 1.0;       // fm_cem; modex without sigma uses the hand's constant
   double prior_variance_fallback = 0.4;
   bool warm_start = true;
+  // CEM's plan: the final mean unless a sample was predicted to do better (false),
+  // or always the final mean, as the authors' in-hand CEM (true: less exploitation
+  // of a learned model's errors by one lucky sample).
+  bool execute_mean = false;
   int rs_samples = 50000;   // fm_rs
   int bgd_batch = 32;       // fm_bgd
   int bgd_steps = 100;
