@@ -14,6 +14,8 @@
   <arg name="rviz" default="true"/>
   <arg name="real_time_factor" default="1.0"/>
   <arg name="randomise_object_pose" default="true"/>
+  <!-- settled: the object at rest on the palm; authors: MyoSuite's tilted start, falling onto it -->
+  <arg name="start" default="settled"/>
   <arg name="use_sim_time" default="$(eval mode == 'lockstep')"/>
   <param name="/use_sim_time" value="$(arg use_sim_time)"/>
   <group ns="hand">
@@ -29,6 +31,7 @@
       <param name="mode" value="$(arg mode)"/>
       <param name="real_time_factor" value="$(arg real_time_factor)"/>
       <param name="randomise_object_pose" value="$(arg randomise_object_pose)"/>
+      <param name="start" value="$(arg start)"/>
     </node>
     <!-- every step (10 ms) and a reset (one frame, 2 ms, after the last step) reaches tf:
          robot_state_publisher drops joint states closer than 1 / publish_frequency (50 Hz) -->

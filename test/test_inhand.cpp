@@ -269,6 +269,31 @@ TEST(InHandTask, TheGoalPositionIs5mmBelowTheStartAndTheAuthorsAxisIsScaled) {
   EXPECT_NEAR(scaled.outcome().cos, env.outcome().cos, 1e-9);
 }
 
+// The authors' start: MyoSuite's orientation (the z axis (sin 1.27, 0, cos 1.27)),
+// the object clear of the hand (nothing penetrates), falling onto the palm, not off it.
+TEST(InHandTask, TheAuthorsStartIsMyoSuitesOrientationClearOfThePalm) {
+  InHandOptions o = authors();
+  o.start = InHandOptions::Start::kAuthors;
+  InHandEnv env("reorient8", o);
+  for (const Expected& e : kEight) {
+    const Eigen::VectorXd s = env.reset(1, e.name);
+    const Eigen::Vector3d axis = s.segment<3>(kInHandObjectAxis);
+    EXPECT_NEAR((axis - Eigen::Vector3d(std::sin(1.27), 0, std::cos(1.27))).norm(), 0, 1e-6) << e.name;  // the MJCF's digits
+    const mjData* d = env.mjdata();
+    const int geom = env.model().object_geom;
+    for (int c = 0; c < d->ncon; ++c) {
+      if (d->contact[c].geom1 == geom || d->contact[c].geom2 == geom) {
+        EXPECT_GT(d->contact[c].dist, -1e-4) << e.name << " starts inside the hand";
+      }
+    }
+    EXPECT_GT((s.segment<3>(kInHandObjectPos) - env.model().startObjectPosition()).dot(env.model().palmNormal()), 0)
+        << e.name << " starts below its settled place";
+    InHandStep st;
+    for (int t = 0; t < 10; ++t) st = env.step(Eigen::VectorXd::Zero(39));
+    EXPECT_FALSE(st.outcome.dropped) << e.name << " falls off the relaxed hand within 0.1 s";
+  }
+}
+
 TEST(InHandTask, ResetIsDeterministicForASeedAndRandomisesAsThePaperSays) {
   InHandEnv a("reorient8"), b("reorient8");
   const Eigen::VectorXd sa = a.reset(42), sb = b.reset(42);

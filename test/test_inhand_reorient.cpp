@@ -175,11 +175,12 @@ double randomEpisodeFinalCos(std::uint64_t seed, int steps) {
 }
 
 // Measured through ROS (these 8 seeds, 15 steps, this model): reorient ends with a higher
-// cos than random actions in 8 of 8, mean final cos 0.39 against -0.01 (in-process, the
-// DISABLED_MeasureTowardsTheGoal test: 8 of 8 as well). A model of 890 random transitions
-// keeps the object's orientation where random actions tumble it; it does not yet turn it
-// up to the goal (mean change of cos -0.17: docs/inhand.md). Asserted: better than random
-// in at least 6 of 8 and by 0.15 in the mean.
+// cos than random actions in 8 of 8, mean final cos 0.39 against -0.01 when the CEM executed
+// the better of its mean and best sample, 0.50 against -0.01 (8 of 8) since it executes its
+// mean as the authors' (2026-12-17). A model of 890 random transitions keeps the object's
+// orientation where random actions tumble it; it does not turn it up to the goal (mean
+// change of cos -0.07: docs/inhand.md). Asserted: better than random in at least 6 of 8 and
+// by 0.15 in the mean.
 TEST(InHandReorient, ReorientEndsCloserToTheGoalThanRandomActions) {
   ros::param::set("/planner/inhand_model", (g_dir / "pddm_msl.modex").string());
   double mpc_sum = 0, random_sum = 0;

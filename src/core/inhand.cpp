@@ -463,6 +463,32 @@ Eigen::VectorXd InHandEnv::reset(std::uint64_t seed, const std::string& variant)
   const mjModel* m = mj();
   mj_resetData(m, data_);
   std::copy(model_->startQpos().begin(), model_->startQpos().end(), data_->qpos);
+  if (options_.start == InHandOptions::Start::kAuthors) {
+    const int qa = m->jnt_qposadr[model_->object_joint];
+    const Eigen::Quaterniond settled(data_->qpos[qa + 3], data_->qpos[qa + 4], data_->qpos[qa + 5], data_->qpos[qa + 6]);
+    const Eigen::Quaterniond authors(m->qpos0[qa + 3], m->qpos0[qa + 4], m->qpos0[qa + 5], m->qpos0[qa + 6]);
+    const Eigen::Vector3d n = model_->palmNormal();
+    const InHandVariant& v = model_->variant();
+    // lifted along the palm's normal by the difference of the two orientations' extents, plus 1 mm
+    const double lift = support(v, authors.conjugate() * n) - support(v, settled.conjugate() * n) + 0.001;
+    for (int i = 0; i < 3; ++i) data_->qpos[qa + i] += lift * n[i];
+    data_->qpos[qa + 3] = authors.w();
+    data_->qpos[qa + 4] = authors.x();
+    data_->qpos[qa + 5] = authors.y();
+    data_->qpos[qa + 6] = authors.z();
+    // where the settled object lay in a hollow (a round one against a finger), the
+    // turned one may still touch: lifted further until nothing penetrates it
+    for (int round = 0; round < 20; ++round) {
+      mj_forward(m, data_);
+      double deepest = 0;
+      for (int c = 0; c < data_->ncon; ++c) {
+        const mjContact& con = data_->contact[c];
+        if (con.geom1 == model_->object_geom || con.geom2 == model_->object_geom) deepest = std::min(deepest, con.dist);
+      }
+      if (deepest > -1e-5) break;
+      for (int i = 0; i < 3; ++i) data_->qpos[qa + i] += (0.0005 - deepest) * n[i];
+    }
+  }
   if (options_.randomise_object_pose) {
     const int qa = m->jnt_qposadr[model_->object_joint];
     data_->qpos[qa] += dx;

@@ -138,6 +138,11 @@ class SimHandNode {
       }
       InHandOptions options;
       options.randomise_object_pose = pnh.param("randomise_object_pose", true);
+      const std::string start = pnh.param<std::string>("start", "settled");
+      if (start != "settled" && start != "authors") {
+        throw Error("parameter ~start is '" + start + "' (expected settled or authors)");
+      }
+      options.start = start == "settled" ? InHandOptions::Start::kSettled : InHandOptions::Start::kAuthors;
       // unknown scene or variant: modex::Error listing the known ones
       inhand_ = std::make_unique<InHandSim>(scene_, seed, pnh.param<std::string>("variant", ""), options, root);
       object_frame_ = pnh.param<std::string>("object_frame", "object");

@@ -181,6 +181,7 @@ PlannerConfig inhandPlannerConfig() {
   c.epsilon = 0;  // the authors run all three iterations
   c.initial_variance = 1.0;
   c.warm_start = false;  // the authors: every step from mean 0, variance 1
+  c.execute_mean = true;  // the authors execute the final mean's first action, never a lucky sample's
   return c;
 }
 

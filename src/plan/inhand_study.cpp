@@ -287,6 +287,7 @@ nlohmann::json InHandLoopConfig::toJson() const {
           {"cost", {{"gamma", cost.gamma}, {"position_weight", cost.position_weight},
                     {"orientation_weight", cost.orientation_weight}, {"drop_weight", cost.drop_weight}}},
           {"randomise_object_pose", env.randomise_object_pose},
+          {"start", env.start == InHandOptions::Start::kSettled ? "settled" : "authors"},
           {"axis", env.axis == InHandAxis::kUnit ? "unit" : "authors_scaled"}};
 }
 

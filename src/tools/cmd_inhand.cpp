@@ -37,7 +37,11 @@ void applyVariant(const Args& args, plan::InHandLoopConfig* c) {
     c->renormalise = true;
     c->env.randomise_object_pose = false;
     c->env.axis = InHandAxis::kAuthorsScaled;
+    c->env.start = InHandOptions::Start::kAuthors;
   }
+  const std::string start = args.get("start", c->env.start == InHandOptions::Start::kSettled ? "settled" : "authors");
+  if (start != "settled" && start != "authors") throw Error("--start must be settled or authors, not '" + start + "'");
+  c->env.start = start == "settled" ? InHandOptions::Start::kSettled : InHandOptions::Start::kAuthors;
 }
 
 plan::InHandLoopConfig loopConfig(const Args& args, const std::string& task, const std::string& method,
@@ -185,7 +189,7 @@ int evalInHand(const Args& args, char** argv) {
   for (const auto& m : methods)
     factorized = factorized || (!isSimCem(m) && learn::isFactorized(learn::parseInHandMethod(m)));
   const std::string hand_path = args.get("hand-model", (runs / "hand_model.modex").string());
-  if (factorized && !fs::exists(hand_path)) {
+  if ((factorized || args.get("pretrain-only", "false") == "true") && !fs::exists(hand_path)) {
     plan::InHandHandPretrainConfig hc;
     hc.transitions = static_cast<long>(args.number("hand-transitions", 100000));
     hc.epochs = static_cast<int>(args.number("hand-epochs", 100));
@@ -210,6 +214,10 @@ int evalInHand(const Args& args, char** argv) {
     if (fs::exists(hc.checkpoint_path)) fs::remove(hc.checkpoint_path);
   }
 
+  if (args.get("pretrain-only", "false") == "true") {
+    std::printf("eval inhand: hand model %s; --pretrain-only: no runs\n", hand_path.c_str());
+    return 0;
+  }
   const int jobs = static_cast<int>(args.number("jobs", 1));
   std::vector<std::string> work;
   for (const auto& t : tasks)

@@ -110,6 +110,14 @@ struct InHandOptions {
   double pose_shift_m = 0.005;     // uniform in [-s, s] along world x and y
   double pose_turn_rad = 0.2;      // uniform in [-t, t] about world z
   InHandAxis axis = InHandAxis::kUnit;
+  // Where an episode starts. kSettled (the project's): hand and object at the rest
+  // found by simulation, the object lying on the palm (a box or ellipsoid tips
+  // flat). kAuthors: MyoSuite's start orientation (euler (0, 1.27, 0), the z axis
+  // 72.8 deg off vertical), the object at rest speed 1 mm clear of the palm above
+  // the settled place, so it falls and tips during the episode as in the authors'
+  // environment (where about 8 % of the goals are solved at the start).
+  enum class Start { kSettled, kAuthors };
+  Start start = Start::kSettled;
   // The hand alone, for pretraining its internal model in this pose and step
   // length: the object touches nothing (it falls away) and nothing is dropped,
   // so an episode ends only after max_steps.
