@@ -70,7 +70,8 @@ add_library(modex_plan
   src/plan/reach_planner.cpp
   src/plan/reach_eval.cpp
   src/plan/inhand_planner.cpp
-  src/plan/inhand_study.cpp)
+  src/plan/inhand_study.cpp
+  src/plan/adaptation_study.cpp)
 target_include_directories(modex_plan PUBLIC include)
 target_link_libraries(modex_plan PUBLIC modex_learn)
 target_compile_options(modex_plan PRIVATE -Wall)
@@ -131,7 +132,7 @@ target_compile_definitions(modex_gesture PRIVATE MODEX_COST_SANDBOX_PATH="$<TARG
 add_dependencies(modex_gesture modex_cost_sandbox)
 
 # --- the command-line tool: `rosrun modex modex <subcommand>`, no ROS master needed ---
-add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp src/tools/cmd_learn.cpp src/tools/cmd_inhand.cpp
+add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp src/tools/cmd_learn.cpp src/tools/cmd_inhand.cpp src/tools/cmd_adaptation.cpp
   src/tools/cmd_plan.cpp src/tools/cmd_eval.cpp src/tools/cmd_gesture.cpp)
 set_target_properties(modex_cli PROPERTIES OUTPUT_NAME modex)
 target_link_libraries(modex_cli modex_ros modex_plan modex_gesture)
@@ -172,6 +173,8 @@ if(CATKIN_ENABLE_TESTING)
   add_dependencies(test_learn modex_cli)
   catkin_add_gtest(test_inhand_learn test/test_inhand_learn.cpp)
   target_link_libraries(test_inhand_learn modex_plan gtest_main)
+  catkin_add_gtest(test_adaptation test/test_adaptation.cpp)
+  target_link_libraries(test_adaptation modex_plan gtest_main)
   catkin_add_gtest(test_plan test/test_plan.cpp)
   target_link_libraries(test_plan modex_plan gtest_main)
   target_compile_definitions(test_plan PRIVATE MODEX_CLI="$<TARGET_FILE:modex_cli>")

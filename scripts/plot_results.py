@@ -97,6 +97,9 @@ def inhand(out):
     if not os.path.exists(path):
         return
     r = rows(path)
+    # the first runs (2026-12-16: the CEM executed the better of its mean and best sample), thin and dotted
+    first_path = os.path.join(out, "inhand_first_runs.csv")
+    first = rows(first_path) if os.path.exists(first_path) else []
     for task in sorted({x["task"] for x in r}):
         metric = "task_reward" if task == "target2" else "success_rate"
         fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4))
@@ -109,6 +112,14 @@ def inhand(out):
                     label = "%s (seed %s)" % (method, seed)
                     ax.plot(t, y, marker="o", ms=3, label=label)
                     ax2.plot(t, d, marker="o", ms=3, label=label)
+        for method in ["ours", "ours_end2end", "pddm", "pddm_msl"]:
+            sel = sorted((int(x["transitions"]), float(x[metric]), float(x["drop_rate"])) for x in first
+                         if x["task"] == task and x["method"] == method)
+            if sel:
+                t, y, d = zip(*sel)
+                label = "%s, first runs (CEM best-of)" % method
+                ax.plot(t, y, ls=":", lw=1, marker=".", ms=2, label=label)
+                ax2.plot(t, d, ls=":", lw=1, marker=".", ms=2, label=label)
         # SIM+CEM learns nothing (transitions 0): a level line, the planner with a perfect model
         for x in r:
             if x["task"] == task and x["method"] == "sim_cem":
@@ -136,9 +147,44 @@ def inhand(out):
         plt.close(fig)
 
 
+def adaptation(out):
+    """adaptation.csv: one panel per hand, the one-step error against fine-tune epochs, one line
+    per fault scenario (epoch 0: the unchanged model right after the fault), the healthy model's
+    error on healthy data dotted."""
+    path = os.path.join(out, "adaptation.csv")
+    if not os.path.exists(path):
+        return
+    r = rows(path)
+    hands = sorted({x["hand"] for x in r})
+    if not hands:
+        return
+    fig, axes = plt.subplots(1, len(hands), figsize=(4.5 * len(hands), 4), squeeze=False)
+    for ax, hand in zip(axes[0], hands):
+        sel = [x for x in r if x["hand"] == hand]
+        healthy = [float(x["error_mm"]) for x in sel if int(x["epoch"]) == -1]
+        for scen in sorted({x["scenario"] for x in sel}, key=lambda n: (n.startswith("fatigue"), n)):
+            pts = sorted((int(x["epoch"]), float(x["error_mm"])) for x in sel
+                         if x["scenario"] == scen and int(x["epoch"]) >= 0)
+            if pts:
+                e, y = zip(*pts)
+                ax.plot(e, y, marker="o", ms=2, ls="--" if scen.startswith("fatigue") else "-", label=scen)
+        if healthy:
+            ax.axhline(sum(healthy) / len(healthy), color="k", ls=":", lw=1, label="healthy model, healthy hand")
+        ax.set_yscale("log")
+        ax.set_xlabel("fine-tune epochs (0: right after the fault)")
+        ax.set_ylabel("one-step prediction error, RMS (mm)")
+        ax.set_title("%s, %s" % (hand, sel[0]["setting"]))
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "adaptation.png"), dpi=110)
+    plt.close(fig)
+
+
 if __name__ == "__main__":
     out = sys.argv[1] if len(sys.argv) > 1 else "docs/results"
     data_volume(out)
     budget(out)
     consumption(out)
     inhand(out)
+    adaptation(out)

@@ -387,7 +387,11 @@ TrainResult runTraining(Mlp net, ModelInfo info, const TransitionSet& all, const
       result.stopped_early = true;
     }
     if (!cfg.checkpoint_path.empty()) saveCheckpoint(cfg.checkpoint_path, print, s, net, opt, best, result.history);
-    if (on_epoch && !on_epoch(r)) stop = true;
+    if (on_epoch) {
+      r.net = net;
+      if (!on_epoch(r)) stop = true;
+      r.net = nullptr;  // the history keeps no reference to the training network
+    }
   }
   result.epochs_run = s.epoch;
   setParameters(net, best);

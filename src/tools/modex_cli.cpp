@@ -25,6 +25,7 @@ int evalAblation(const Args& args);
 int gestureCommand(const Args& args);
 int benchSandbox(const Args& args);
 int evalInHand(const Args& args, char** argv);
+int evalAdaptation(const Args& args);
 
 namespace {
 
@@ -63,7 +64,14 @@ const char* kUsage =
     "        [--seeds 0] [--out docs/results] [--runs DIR] [--jobs 1] [--iterations 200] [--max-transitions N]\n"
     "        [--initial-episodes 100] [--planner-episodes 40] [--random-episodes 8] [--epochs 30] [--samples 1000]\n"
     "        [--hand-model F | --hand-transitions 100000 --hand-epochs 100] [--authors true]\n"
+    "        [--method sim_cem --threads 2] [--execute mean|best] [--warm-start false] [--start settled|authors]\n"
+    "        [--pretrain-only true]\n"
     "                                the in-hand study: online loop per task/method/seed, resumable; inhand.csv\n"
+    "  eval adaptation [--hand myohand,shadow,allegro] [--setting quasi_static] [--broken A,B] [--fatigue 0.8,0.6,..]\n"
+    "        [--fatigue-group A,B] [--finetune-samples 1000] [--eval-samples 500] [--finetune-epochs 30]\n"
+    "        [--train-transitions 10000] [--epochs E] [--model F] [--seed 0] [--out docs/results]\n"
+    "                                the paper's adaptation study: error before/after a fault and per fine-tune\n"
+    "                                epoch; adaptation.csv, resumable per scenario\n"
     "  eval ablation [--hand myohand] [--setting S] [--methods modex,fm_cem,sim_cem] [--episodes 30]\n"
     "                                reach error against planning samples and CEM iterations\n"
     "  gesture [--hand allegro] [--names ok,scissors|all] [--forward fm.modex --inverse im.modex | --transitions N]\n"
@@ -178,6 +186,7 @@ int main(int argc, char** argv) {
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "reach") return evalReach(args, argv);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "ablation") return evalAblation(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "inhand") return evalInHand(args, argv);
+    if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "adaptation") return evalAdaptation(args);
     std::fprintf(stderr, "modex: unknown subcommand '%s'\n%s", cmd.c_str(), kUsage);
     return 2;
   } catch (const std::exception& e) {

@@ -49,6 +49,7 @@ struct EpochReport {
   double elapsed_s = 0, eta_s = 0;
   long samples = 0;  // windows (forward) or pairs (inverse) trained on
   bool improved = false;
+  Mlp net{nullptr};  // the network after this epoch (to evaluate it elsewhere); valid during the callback
 };
 // Return false to stop training after this epoch.
 using EpochCallback = std::function<bool(const EpochReport&)>;
