@@ -31,7 +31,7 @@ generate_messages(DEPENDENCIES std_msgs geometry_msgs)
 
 catkin_package(
   INCLUDE_DIRS include
-  LIBRARIES modex_core modex_learn modex_plan modex_gesture modex_xhand modex_vision modex_ros
+  LIBRARIES modex_core modex_learn modex_plan modex_gesture modex_xhand modex_vision modex_render modex_ros
   CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs sensor_msgs geometry_msgs
                  visualization_msgs rosgraph_msgs tf2_ros rosbag diagnostic_msgs diagnostic_updater
                  cv_bridge image_transport)
@@ -53,6 +53,8 @@ target_compile_options(modex_core PRIVATE -Wall -Wextra)
 target_sources(modex_core PRIVATE src/core/inhand.cpp)
 # the in-hand scene behind the hand interface (sim_hand_node ~scene)
 target_sources(modex_core PRIVATE src/core/inhand_sim.cpp)
+# the XHAND with the paper's real-world objects (issue 15: sim_hand_node ~scene cube|orange|cylinder)
+target_sources(modex_core PRIVATE src/core/object_scene.cpp)
 
 # --- learning: the networks (libtorch). Few translation units include torch: they build slowly ---
 add_library(modex_learn
@@ -109,6 +111,13 @@ target_compile_options(modex_vision PRIVATE -Wall -Wextra)
 add_executable(tag_bench src/tools/tag_bench.cpp)
 target_link_libraries(tag_bench modex_vision)
 
+# --- render: MuJoCo 2.2's offscreen renderer on a headless EGL context (Mesa), no ROS ---
+pkg_check_modules(EGL REQUIRED IMPORTED_TARGET egl)  # libegl-dev; Mesa's drivers: libgl1-mesa-dri
+add_library(modex_render src/render/gl_context.cpp src/render/scene_camera.cpp)
+target_include_directories(modex_render PUBLIC include)
+target_link_libraries(modex_render PUBLIC modex_core modex_vision PkgConfig::EGL)
+target_compile_options(modex_render PRIVATE -Wall -Wextra)
+
 # --- gesture: LLM client, cost-function compiler and checker (libtorch, no ROS) ---
 add_library(modex_gesture
   src/gesture/cost_source.cpp
@@ -150,6 +159,9 @@ target_link_libraries(tag_tracker_node modex_vision ${catkin_LIBRARIES})
 target_include_directories(tag_tracker_node PRIVATE ${catkin_INCLUDE_DIRS})
 add_dependencies(tag_tracker_node ${PROJECT_NAME}_generate_messages_cpp)
 target_compile_definitions(tag_tracker_node PRIVATE MODEX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_executable(sim_camera_node src/nodes/sim_camera_node.cpp)
+target_link_libraries(sim_camera_node modex_render ${catkin_LIBRARIES})
+target_include_directories(sim_camera_node PRIVATE ${catkin_INCLUDE_DIRS})
 add_executable(trainer_node src/nodes/trainer_node.cpp)
 target_link_libraries(trainer_node modex_ros modex_learn)
 add_executable(planner_node src/nodes/planner_node.cpp src/nodes/reorient_service.cpp)
@@ -184,6 +196,8 @@ if(CATKIN_ENABLE_TESTING)
   add_dependencies(test_xhand_bridge xhand_bridge_node xhand_emulator_node)
 
   # vision tests
+  catkin_add_gtest(test_object_scene test/test_object_scene.cpp)
+  target_link_libraries(test_object_scene modex_render gtest_main)
   catkin_add_gtest(test_vision test/test_vision.cpp)
   target_link_libraries(test_vision modex_vision gtest_main)
   target_compile_definitions(test_vision PRIVATE MODEX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

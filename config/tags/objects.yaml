@@ -33,3 +33,13 @@ bundles:
   - name: cylinder
     tags:
       - {id: 10, size: 0.04, position: [0.0, 0.0, 0.04], rpy: [0.0, 0.0, 0.0]}
+
+# The objects' bodies, for the simulated XHAND scenes (scripts/generate_hand_models.py
+# writes models/xhand/scene_<name>.xml from these; the tracker ignores this part).
+# shape: MuJoCo geom type; size: its size (box half edges, cylinder radius and half
+# height, sphere radius); mass in kg; top_tag: the tag on the face the camera sees
+# (a bundle's tag there, or a single tag, which then sits on the object's top).
+objects:
+  cube:     {shape: box, size: [0.025, 0.025, 0.025], mass: 0.08, rgba: [0.9, 0.9, 0.88, 1], top_tag: 0}   # 50 mm, printed PLA
+  orange:   {shape: sphere, size: [0.0375], mass: 0.15, rgba: [1.0, 0.55, 0.1, 1], top_tag: 20}           # 75 mm, a medium orange
+  cylinder: {shape: cylinder, size: [0.03, 0.04], mass: 0.12, rgba: [0.9, 0.9, 0.88, 1], top_tag: 10}       # 60 mm x 80 mm

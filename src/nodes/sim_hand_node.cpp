@@ -8,6 +8,13 @@
 // (object_state), tf frames for the object and its goal, rviz markers
 // (object_markers) and set_goal. Episodes end on a drop or after 50 steps.
 //
+// With ~scene cube | orange | cylinder the hand is the XHAND, palm up with that
+// object resting in it (modex::ObjectScene, models/xhand/scene_<object>.xml),
+// stepping as the plain XHAND does (50 frames, 10 Hz). It adds the object's
+// ground truth, object_truth (geometry_msgs/PoseStamped, world frame), for
+// evaluation and the simulated camera only (a tracker must not see it), and
+// set_object_pose (geometry_msgs/Pose): the object put there at rest.
+//
 // Modes (~mode): realtime  - steps itself, one control step per period
 //                            (skip frames x timestep / ~real_time_factor);
 //                lockstep  - advances only on the step service, publishes
@@ -18,6 +25,7 @@
 #include <sensor_msgs/JointState.h>
 #include <tf2_ros/static_transform_broadcaster.h>
 #include <tf2_ros/transform_broadcaster.h>
+#include <geometry_msgs/PoseStamped.h>
 #include <visualization_msgs/MarkerArray.h>
 
 #include <algorithm>
@@ -35,6 +43,7 @@
 #include "modex/core/error.h"
 #include "modex/core/inhand_sim.h"
 #include "modex/core/input_checks.h"
+#include "modex/core/object_scene.h"
 #include "modex/ros/conversions.h"
 
 namespace modex {
@@ -127,10 +136,19 @@ class SimHandNode {
   SimHandNode(ros::NodeHandle& nh, ros::NodeHandle& pnh) : nh_(nh) {
     const std::string root = pnh.param<std::string>("package_root", defaultPackageRoot());
     scene_ = pnh.param<std::string>("scene", "");
-    std::string hand_name = pnh.param<std::string>("hand", scene_.empty() ? "allegro" : "myohand");
+    const auto objects = objectSceneNames(root);
+    const bool object_scene = std::find(objects.begin(), objects.end(), scene_) != objects.end();
+    std::string hand_name = pnh.param<std::string>("hand", scene_.empty() ? "allegro" : (object_scene ? "xhand" : "myohand"));
     const auto seed = static_cast<std::uint64_t>(pnh.param("seed", 0));
     if (scene_.empty()) {
       hand_ = std::make_unique<SimHand>(loadHand(hand_name, root));  // throws with a clear message
+    } else if (object_scene) {
+      if (hand_name != "xhand") {
+        throw Error("parameter ~hand is '" + hand_name + "', but the object scene '" + scene_ +
+                    "' is on the XHAND (leave ~hand unset or set it to xhand)");
+      }
+      object_ = std::make_unique<ObjectScene>(scene_, root);
+      object_frame_ = pnh.param<std::string>("object_frame", "object_truth");
     } else {
       if (hand_name != "myohand") {
         throw Error("parameter ~hand is '" + hand_name + "', but the in-hand scene '" + scene_ +
@@ -144,6 +162,17 @@ class SimHandNode {
       }
       options.start = start == "settled" ? InHandOptions::Start::kSettled : InHandOptions::Start::kAuthors;
       // unknown scene or variant: modex::Error listing the known ones
+      std::string known;
+      for (const auto& o : objects) known += ", " + o;
+      if (!inhandTable(root).tasks.empty()) {
+        bool task = false;
+        for (const auto& t : inhandTable(root).taskNames()) task = task || t == scene_;
+        if (!task) {
+          std::string tasks;
+          for (const auto& t : inhandTable(root).taskNames()) tasks += (tasks.empty() ? "" : ", ") + t;
+          throw Error("parameter ~scene is '" + scene_ + "' (known: " + tasks + known + ")");
+        }
+      }
       inhand_ = std::make_unique<InHandSim>(scene_, seed, pnh.param<std::string>("variant", ""), options, root);
       object_frame_ = pnh.param<std::string>("object_frame", "object");
       goal_frame_ = pnh.param<std::string>("goal_frame", "object_goal");
@@ -163,6 +192,7 @@ class SimHandNode {
     if (max_step_frames_ < 1) throw Error("parameter ~max_step_frames must be >= 1, got " + std::to_string(max_step_frames_));
     world_frame_ = pnh.param<std::string>("world_frame", "world");
     if (hand_) hand_->reset(seed);
+    if (object_) object_->reset(seed);
 
     // latched: a node that subscribes late (a planner, in lockstep) still gets the current state
     state_pub_ = nh.advertise<modex::HandState>("state", 10, true);
@@ -172,6 +202,10 @@ class SimHandNode {
       object_pub_ = nh.advertise<modex::InHandObjectState>("object_state", 10, true);
       marker_pub_ = nh.advertise<visualization_msgs::MarkerArray>("object_markers", 10, true);
       services_.push_back(nh.advertiseService("set_goal", &SimHandNode::onSetGoal, this));
+    }
+    if (object_) {
+      truth_pub_ = nh.advertise<geometry_msgs::PoseStamped>("object_truth", 10, true);
+      object_sub_ = nh.subscribe("set_object_pose", 10, &SimHandNode::onSetObjectPose, this);
     }
     command_sub_ = nh.subscribe("command", 10, &SimHandNode::onCommand, this);
     services_.push_back(nh.advertiseService("get_info", &SimHandNode::onGetInfo, this));
@@ -186,8 +220,9 @@ class SimHandNode {
                quaternionText(inhand_->env().goalQuaternion()).c_str(), mode_.c_str(),
                mode_ == "realtime" ? (", " + std::to_string(1.0 / controlPeriod()) + " Hz").c_str() : "");
     } else {
-      ROS_INFO("sim_hand_node: hand '%s' (%d actions, %d fingertips), mode %s%s", hand_name.c_str(),
-               hand_->actionDim(), hand_->stateDim() / 3, mode_.c_str(),
+      ROS_INFO("sim_hand_node: hand '%s' (%d actions, %d fingertips)%s, mode %s%s", hand_name.c_str(),
+               description().action_dim, description().state_dim / 3,
+               object_ ? (", holding the " + scene_ + " (" + object_->path() + ")").c_str() : "", mode_.c_str(),
                mode_ == "realtime" ? (", " + std::to_string(1.0 / controlPeriod()) + " Hz").c_str() : "");
     }
   }
@@ -208,6 +243,8 @@ class SimHandNode {
       }
       if (hand_) {
         hand_->controlStep(realtime_setting_);
+      } else if (object_) {
+        object_->stepFrames(framesPerStep(realtime_setting_));
       } else if (!inhand_->step(nullptr)) {
         // the episode has ended: the scene holds still (the state keeps coming, done) until reset
         ROS_INFO_THROTTLE(10.0, "sim_hand_node: the in-hand episode has ended (%s); call reset for a new one",
@@ -220,14 +257,16 @@ class SimHandNode {
   }
 
  private:
-  const HandDescription& description() const { return hand_ ? hand_->description() : inhand_->description(); }
-  const std::vector<std::string>& jointNames() const {
-    return hand_ ? hand_->model().jointNames() : inhand_->jointNames();
+  const HandDescription& description() const {
+    return hand_ ? hand_->description() : object_ ? object_->description() : inhand_->description();
   }
-  double timestep() const { return hand_ ? hand_->model().timestep() : inhand_->timestep(); }
-  double simTime() const { return hand_ ? hand_->time() : inhand_->time(); }
+  const std::vector<std::string>& jointNames() const {
+    return hand_ ? hand_->model().jointNames() : object_ ? object_->jointNames() : inhand_->jointNames();
+  }
+  double timestep() const { return hand_ ? hand_->model().timestep() : object_ ? object_->timestep() : inhand_->timestep(); }
+  double simTime() const { return hand_ ? hand_->time() : object_ ? object_->time() : inhand_->time(); }
   int framesPerStep(Setting setting) const {
-    return hand_ ? hand_->description().skipFrames(setting) : inhand_->framesPerStep();
+    return hand_ || object_ ? description().skipFrames(setting) : inhand_->framesPerStep();
   }
 
   double controlPeriod() const { return framesPerStep(realtime_setting_) * timestep() / real_time_factor_; }
@@ -241,7 +280,7 @@ class SimHandNode {
       c.clock = t;
       clock_pub_.publish(c);
     }
-    const HandSnapshot s = hand_ ? hand_->snapshot() : inhand_->snapshot();
+    const HandSnapshot s = hand_ ? hand_->snapshot() : object_ ? object_->snapshot() : inhand_->snapshot();
     modex::HandState state;
     ros_bridge::fillHandState(description(), jointNames(), s, t, &state);
     state_pub_.publish(state);
@@ -250,6 +289,39 @@ class SimHandNode {
     joint_pub_.publish(joints);
     last_state_ = state;
     if (inhand_) publishObject(t);
+    if (object_) publishTruth(t);
+  }
+
+  // Ground truth, for evaluation and the simulated camera: never the tracker's input.
+  void publishTruth(const ros::Time& t) {
+    geometry_msgs::PoseStamped m;
+    m.header.stamp = t;
+    m.header.frame_id = world_frame_;
+    const Eigen::Isometry3d p = object_->objectPose();
+    m.pose.position = point(p.translation());
+    m.pose.orientation = quaternion(Eigen::Quaterniond(p.linear()));
+    truth_pub_.publish(m);
+    if (t == last_tf_stamp_) return;  // tf rejects a repeated stamp
+    last_tf_stamp_ = t;
+    tf_.sendTransform(stampedTransform(world_frame_, object_frame_, t, p.translation(), Eigen::Quaterniond(p.linear())));
+  }
+
+  void onSetObjectPose(const geometry_msgs::Pose::ConstPtr& msg) {
+    const auto& o = msg->orientation;
+    const Eigen::Quaterniond q(o.w, o.x, o.y, o.z);
+    std::string why;
+    if (!(std::abs(q.norm() - 1.0) < 1e-3)) {
+      why = "the orientation is not a unit quaternion (norm " + number(q.norm()) + ")";
+    } else {
+      Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+      T.linear() = q.normalized().toRotationMatrix();
+      T.translation() = Eigen::Vector3d(msg->position.x, msg->position.y, msg->position.z);
+      if (object_->setObjectPose(T, &why)) {
+        publish();
+        return;
+      }
+    }
+    ROS_WARN("sim_hand_node: set_object_pose refused (%s); the object stays where it is", why.c_str());
   }
 
   // The object's state, its and the goal's tf frames, and the rviz markers.
@@ -377,11 +449,11 @@ class SimHandNode {
     geometry_msgs::TransformStamped t;
     Eigen::VectorXd rest_tips;
     const ros::Time now = ros::Time::now();
-    if (inhand_) {
-      // the scene's root body, turned so that the palm faces up; its episodes start settled
-      const Eigen::Isometry3d h = inhand_->handFrame();
+    if (inhand_ || object_) {
+      // the scene's root body, turned so that the palm faces up
+      const Eigen::Isometry3d h = inhand_ ? inhand_->handFrame() : object_->handFrame();
       t = stampedTransform(world_frame_, description().hand_frame, now, h.translation(), Eigen::Quaterniond(h.linear()));
-      rest_tips = inhand_->snapshot().fingertips;
+      rest_tips = inhand_ ? inhand_->snapshot().fingertips : object_->snapshot().fingertips;
     } else {
       const mjData* d = hand_->mjdata();
       const int b = hand_->model().handBodyId();
@@ -396,7 +468,8 @@ class SimHandNode {
   }
 
   bool setAction(const std::vector<double>& action, std::string* why) {
-    return hand_ ? hand_->setAction(ros_bridge::toEigen(action), why) : inhand_->setAction(ros_bridge::toEigen(action), why);
+    const Eigen::VectorXd a = ros_bridge::toEigen(action);
+    return hand_ ? hand_->setAction(a, why) : object_ ? object_->setAction(a, why) : inhand_->setAction(a, why);
   }
 
   void onCommand(const modex::HandCommand::ConstPtr& msg) {
@@ -435,6 +508,20 @@ class SimHandNode {
 
   bool onReset(modex::ResetHand::Request& req, modex::ResetHand::Response& res) {
     res.success = false;
+    if (object_) {
+      if (!req.variant.empty() || std::any_of(req.goal.begin(), req.goal.end(), [](double x) { return x != 0.0; })) {
+        res.message = "variant and goal are for the MyoHand's in-hand scenes; the object scene '" + scene_ +
+                      "' has neither: leave them empty";
+        return true;
+      }
+      clock_offset_ += object_->time() + timestep();
+      object_->reset(req.seed);
+      publish();
+      res.success = true;
+      res.message = "reset with seed " + std::to_string(req.seed) + ": the " + scene_ + " back at its start";
+      res.state = last_state_;
+      return true;
+    }
     if (!inhand_) {
       if (!req.variant.empty() || std::any_of(req.goal.begin(), req.goal.end(), [](double x) { return x != 0.0; })) {
         res.message = "variant and goal need an in-hand scene (~scene target2, reorient8 or reorient100); hand '" +
@@ -532,6 +619,8 @@ class SimHandNode {
     for (; done_steps < req.steps; ++done_steps) {
       if (hand_) {
         hand_->controlStep(setting);
+      } else if (object_) {
+        object_->stepFrames(framesPerStep(setting));
       } else if (!inhand_->step(nullptr)) {
         break;  // the episode ended in this call
       }
@@ -549,8 +638,8 @@ class SimHandNode {
 
   bool onSetFault(modex::SetActuatorFault::Request& req, modex::SetActuatorFault::Response& res) {
     res.success = false;
-    if (inhand_) {
-      res.message = "set_fault is not available in the in-hand scene '" + scene_ + "' (faults are for the plain hand)";
+    if (inhand_ || object_) {
+      res.message = "set_fault is not available in the scene '" + scene_ + "' (faults are for the plain hand)";
       return true;
     }
     const auto& names = hand_->description().actuators;
@@ -591,7 +680,8 @@ class SimHandNode {
 
   ros::NodeHandle nh_;
   std::unique_ptr<SimHand> hand_;       // the plain hand, or ...
-  std::unique_ptr<InHandSim> inhand_;   // ... the in-hand scene's (exactly one is set)
+  std::unique_ptr<InHandSim> inhand_;   // ... the in-hand scene's, or ...
+  std::unique_ptr<ObjectScene> object_;  // ... the XHAND holding an object (exactly one is set)
   std::string scene_, mode_, world_frame_, object_frame_, goal_frame_;
   Setting realtime_setting_ = Setting::kSequential;
   double real_time_factor_ = 1.0;
@@ -602,8 +692,8 @@ class SimHandNode {
   ros::Time last_tf_stamp_;
   modex::HandState last_state_;
   modex::InHandObjectState last_object_;
-  ros::Publisher state_pub_, joint_pub_, clock_pub_, object_pub_, marker_pub_;
-  ros::Subscriber command_sub_;
+  ros::Publisher state_pub_, joint_pub_, clock_pub_, object_pub_, marker_pub_, truth_pub_;
+  ros::Subscriber command_sub_, object_sub_;
   std::vector<ros::ServiceServer> services_;
   tf2_ros::StaticTransformBroadcaster static_tf_;
   tf2_ros::TransformBroadcaster tf_;

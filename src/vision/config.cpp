@@ -153,7 +153,8 @@ TrackerConfig parseTrackerConfig(const std::string& yaml_text) {
   d.max_hamming = optional<int>(root, "max_hamming", d.max_hamming, "config", "an integer");
   d.min_decision_margin = optional<double>(root, "min_decision_margin", d.min_decision_margin, "config", "a number");
   static const std::set<std::string> kKeys = {"family", "decimation", "threads", "blur", "refine_edges",
-                                              "decode_sharpening", "max_hamming", "min_decision_margin", "tags", "bundles"};
+                                              "decode_sharpening", "max_hamming", "min_decision_margin", "tags", "bundles",
+                                              "objects"};  // objects: the simulated scenes' bodies (not the tracker's)
   for (const auto& kv : root) {
     const auto key = kv.first.as<std::string>();
     if (!kKeys.count(key)) throw Error("tag config: unknown key '" + key + "'");

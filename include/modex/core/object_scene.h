@@ -1,0 +1,79 @@
+// The paper's real-world objects (cube, orange, cylinder) resting in the
+// upturned XHAND: the scenes scripts/generate_hand_models.py writes as
+// models/xhand/scene_<object>.xml from config/tags/objects.yaml. What
+// sim_hand_node needs to serve one behind the hand interface (as InHandSim
+// serves the MyoHand's in-hand tasks), plus the object's ground-truth pose,
+// which goes to evaluation and to the simulated camera, never to the tracker.
+// ROS-free.
+#pragma once
+#include <mujoco/mujoco.h>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "modex/core/hand_description.h"
+#include "modex/core/sim_hand.h"
+
+namespace modex {
+
+// The objects with a scene (from the files there), sorted.
+std::vector<std::string> objectSceneNames(const std::string& package_root = defaultPackageRoot());
+// models/xhand/scene_<object>.xml, absolute. An unknown object: modex::Error listing the known ones.
+std::string objectScenePath(const std::string& object, const std::string& package_root = defaultPackageRoot());
+
+class ObjectScene {
+ public:
+  // Compiles the scene and checks it against the XHAND's YAML (actuators,
+  // joints, fingertip sites, hand frame) and for its object (a body "object"
+  // with a free joint). Errors: modex::Error naming the scene and what is wrong.
+  explicit ObjectScene(const std::string& object, const std::string& package_root = defaultPackageRoot());
+  ~ObjectScene();
+  ObjectScene(const ObjectScene&) = delete;
+  ObjectScene& operator=(const ObjectScene&) = delete;
+
+  const std::string& object() const { return object_; }
+  const std::string& path() const { return path_; }
+  const HandDescription& description() const { return hand_; }
+  const std::vector<std::string>& jointNames() const { return joint_names_; }  // the hand's, scene order
+  double timestep() const { return model_->opt.timestep; }
+  int actionDim() const { return hand_.action_dim; }
+
+  // The scene's start (the object dropped from 2 mm onto the palm, the zero
+  // action held), time 0. The same seed, the same episode (nothing is random yet).
+  void reset(std::uint64_t seed);
+  // As SimHand::setAction: refused with the reason, the last valid action stays; clipped to [-1, 1].
+  bool setAction(const Eigen::VectorXd& action, std::string* reason = nullptr);
+  const Eigen::VectorXd& action() const { return action_; }
+  void stepFrames(int frames);
+
+  double time() const { return data_->time; }
+  HandSnapshot snapshot() const;  // the hand's joints and fingertips (hand frame), as SimHand's
+  Eigen::Isometry3d handFrame() const;
+  // Ground truth: the object's frame (the tracker's object frame) in the world.
+  Eigen::Isometry3d objectPose() const;
+  Eigen::Vector3d objectLinearVelocity() const;   // world, m/s
+  Eigen::Vector3d objectAngularVelocity() const;  // world, rad/s
+  // Puts the object there at rest (a test or a scripted experiment moving it by
+  // hand). Refused (false, reason; nothing changed) for a non-finite pose.
+  bool setObjectPose(const Eigen::Isometry3d& world_T_object, std::string* reason = nullptr);
+
+  const mjModel* mj() const { return model_; }
+  const mjData* mjdata() const { return data_; }
+
+ private:
+  void applyControls();
+
+  std::string object_, path_;
+  HandDescription hand_;
+  mjModel* model_ = nullptr;
+  mjData* data_ = nullptr;
+  std::vector<std::string> joint_names_;
+  std::vector<int> actuators_, joint_qpos_, joint_dof_, tips_;
+  int hand_body_ = -1, object_body_ = -1, object_qpos_ = -1, object_dof_ = -1;
+  Eigen::VectorXd action_;
+};
+
+}  // namespace modex
