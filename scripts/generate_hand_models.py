@@ -715,8 +715,13 @@ def inhand_scene():
 XHAND_SCENE_TILT = -0.12  # rad, about world x
 XHAND_SCENE_QUAT = axis_angle_quat((1, 0, 0), math.pi / 2 + XHAND_SCENE_TILT)
 XHAND_PALM_CENTRE = (-0.005, 0.010, -0.055)  # on the palm's face (box top at y = 0.010), hand frame
+# A sphere rolls down the sloping palm into the fingers, turning its tag away from the
+# camera as it goes (46 deg over 30 mm): it starts where it comes to rest instead, found
+# by simulation (test_object_scene prints where each object rests).
+XHAND_START_ALONG_PALM = {"sphere": -0.080}  # hand z of the start, by shape; others at the palm's centre
 XHAND_OBJECT_FRICTION = "1 0.01 0.0001"
 XHAND_TAG_TEXELS_PER_CELL = 16
+XHAND_FOOT_R = 0.002  # the standing cylinder's feet, m (below)
 XHAND_TAG_THICKNESS = 0.0004  # the printed sticker (a thin textured mesh), m
 
 
@@ -783,7 +788,8 @@ def xhand_object_scene(name, o):
               '<material name="tag" texture="%s" specular="0" shininess="0" reflectance="0"/>' % tex,
               '<mesh name="tag_sticker" vertex="%s" texcoord="%s" face="%s"/>' % (verts, uv, faces)]
     kinds = {"box": "box", "cylinder": "cylinder", "sphere": "sphere"}
-    palm = rotate(XHAND_SCENE_QUAT, XHAND_PALM_CENTRE)
+    centre = XHAND_PALM_CENTRE[:2] + (XHAND_START_ALONG_PALM.get(o["shape"], XHAND_PALM_CENTRE[2]),)
+    palm = rotate(XHAND_SCENE_QUAT, centre)
     up = rotate(XHAND_SCENE_QUAT, (0, 1, 0))
     # dropped from 2 mm above the palm, level with the palm: it settles in the first second
     h = o["top"] + 0.002
@@ -797,8 +803,20 @@ def xhand_object_scene(name, o):
              % (kinds[o["shape"]], fmt(o["size"]), o["mass"], XHAND_OBJECT_FRICTION, Hand.OBJECT_BIT,
                 Hand.FINGER_BITS | Hand.BASE_BIT, fmt(o["rgba"])),
              '  <geom name="object_tag" type="mesh" mesh="tag_sticker" material="tag" pos="%s" mass="1e-6" contype="0" conaffinity="0"/>' % fmt(tpos),
-             '  <site name="object_tag" pos="%s" size="0.002"/>' % fmt(o["tag_pos"]),
-             '</body>']
+             '  <site name="object_tag" pos="%s" size="0.002"/>' % fmt(o["tag_pos"])]
+    if o["shape"] == "cylinder":
+        # MuJoCo 2.2 finds one contact between a cylinder's flat end and a box (a
+        # general convex test), and a standing cylinder rocks on it (0.25 rad/s seen,
+        # never settling): six small spheres along the rim of its base, hidden from
+        # the camera (group 3), give it a base to stand on
+        r, h, rs = o["size"][0], o["size"][1], XHAND_FOOT_R
+        for k in range(6):
+            a = k * math.pi / 3
+            world.append('  <geom name="object_foot%d" type="sphere" size="%.6g" pos="%s" mass="1e-5" group="3" condim="4" '
+                         'friction="%s" contype="%d" conaffinity="%d"/>'
+                         % (k, rs, fmt(((r - rs) * math.cos(a), (r - rs) * math.sin(a), -h + rs)), XHAND_OBJECT_FRICTION,
+                            Hand.OBJECT_BIT, Hand.FINGER_BITS | Hand.BASE_BIT))
+    world.append('</body>')
     return hand.mjcf(model="xhand_" + name, floor=False, world_extra=world, asset_extra=assets)
 
 

@@ -1,38 +1,27 @@
 // Renders in-hand scene variants offscreen (MuJoCo 2.2, EGL surfaceless with
 // Mesa's software renderer) to PPM files, for the pictures in docs/inhand.md.
 // Built and run by scripts/render_inhand.sh; not part of the package's targets.
-#include <EGL/egl.h>
-#include <EGL/eglext.h>
 #include <mujoco/mujoco.h>
 
 #include <cstdio>
+#include <memory>
 #include <string>
 #include <vector>
 
+#include "modex/core/error.h"
 #include "modex/core/inhand.h"
-
-static bool makeContext() {
-  auto getDisplay = reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(eglGetProcAddress("eglGetPlatformDisplayEXT"));
-  EGLDisplay dpy = getDisplay ? getDisplay(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, nullptr)
-                              : eglGetDisplay(EGL_DEFAULT_DISPLAY);
-  if (dpy == EGL_NO_DISPLAY || !eglInitialize(dpy, nullptr, nullptr)) return false;
-  const EGLint attrs[] = {EGL_RED_SIZE, 8, EGL_GREEN_SIZE, 8, EGL_BLUE_SIZE, 8, EGL_DEPTH_SIZE, 24,
-                          EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT, EGL_NONE};
-  EGLConfig cfg;
-  EGLint n = 0;
-  eglChooseConfig(dpy, attrs, &cfg, 1, &n);
-  if (!eglBindAPI(EGL_OPENGL_API)) return false;
-  EGLContext ctx = eglCreateContext(dpy, n ? cfg : EGL_NO_CONFIG_KHR, EGL_NO_CONTEXT, nullptr);
-  return ctx != EGL_NO_CONTEXT && eglMakeCurrent(dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, ctx);
-}
+#include "modex/render/gl_context.h"
 
 int main(int argc, char** argv) {
   if (argc < 4 || (argc - 2) % 2) {
     std::fprintf(stderr, "usage: render_inhand OUT_PREFIX TASK VARIANT [TASK VARIANT ...]\n");
     return 2;
   }
-  if (!makeContext()) {
-    std::fprintf(stderr, "no EGL/OpenGL context\n");
+  std::unique_ptr<modex::render::GlContext> gl;
+  try {
+    gl = std::make_unique<modex::render::GlContext>();
+  } catch (const modex::Error& e) {
+    std::fprintf(stderr, "%s\n", e.what());
     return 1;
   }
   for (int i = 2; i + 1 < argc; i += 2) {

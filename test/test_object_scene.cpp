@@ -105,9 +105,10 @@ TEST(ObjectScene, EveryObjectComesToRestInThePalmAndStays) {
                 "in the hand frame (%.1f, %.1f, %.1f) mm\n",
                 name.c_str(), 1e3 * speed, 1e3 * moved, turned * 180 / M_PI, 1e3 * in_hand.x(), 1e3 * in_hand.y(),
                 1e3 * in_hand.z());
-    EXPECT_LT(speed, 0.005) << name;
-    EXPECT_LT(moved, 0.002) << name;
-    EXPECT_LT(turned, 2.0 * M_PI / 180) << name;
+    // measured: at most 0.06 mm/s, then 0.19 mm and 0.33 deg in 3 s (the orange creeps most)
+    EXPECT_LT(speed, 0.001) << name;
+    EXPECT_LT(moved, 0.001) << name;
+    EXPECT_LT(turned, 1.5 * M_PI / 180) << name;
     // over the palm (hand frame: the palm box spans x -0.05..0.04, z -0.1..0, its face at y 0.01)
     EXPECT_GT(in_hand.y(), 0.01) << name;
     EXPECT_GT(in_hand.x(), -0.06) << name;
@@ -205,7 +206,8 @@ TEST(SceneCamera, TrackerPoseAgreesWithGroundTruth) {
       const double dyaw = std::remainder(seen->state.yaw - vision::stateYaw(truth.linear()), 2 * M_PI);
       std::printf("%s trial %d: position error %.2f mm, rotation error %.2f deg, yaw error %.3f deg\n", name.c_str(),
                   trial, 1e3 * dp, da * 180 / M_PI, dyaw * 180 / M_PI);
-      EXPECT_LT(dp, 0.004) << name;
+      // measured over the 9 views: at most 0.98 mm and 0.11 deg of yaw (the 2 mm / 1 deg)
+      EXPECT_LT(dp, 0.002) << name;
       EXPECT_LT(std::abs(dyaw), 1.0 * M_PI / 180) << name;
     }
   }
@@ -224,4 +226,19 @@ TEST(SceneCamera, HiddenTagIsNotReported) {
   p.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix() * p.linear();
   ASSERT_TRUE(s.setObjectPose(p));
   EXPECT_TRUE(tracker.process(r.grey(s), cameraModel()).poses.empty());
+}
+
+TEST(SceneCamera, FingerOverTheTagHidesIt) {
+  const vision::TrackerConfig cfg = vision::loadTrackerConfig(kTags);
+  ObjectScene s("cube");
+  settle(s, 1.0);
+  Rendering r(s);
+  vision::TagTracker tracker(cfg);
+  ASSERT_EQ(tracker.process(r.grey(s), cameraModel()).poses.size(), 1u);
+  // the middle finger curled over the cube's top, posed (not simulated): only the renderer is under test
+  mj_copyData(r.data, r.model, s.mjdata());
+  for (const char* j : {"mid_1", "mid_2"}) r.data->qpos[r.model->jnt_qposadr[mj_name2id(r.model, mjOBJ_JOINT, j)]] = 1.57;
+  mj_forward(r.model, r.data);
+  const cv::Mat hidden = r.camera->renderGrey(r.data);
+  EXPECT_TRUE(tracker.process(hidden, cameraModel()).poses.empty());
 }

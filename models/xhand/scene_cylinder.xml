@@ -82,6 +82,12 @@
       <geom name="object" type="cylinder" size="0.03 0.04" mass="0.12" condim="4" friction="1 0.01 0.0001" contype="2048" conaffinity="2047" rgba="0.9 0.9 0.88 1"/>
       <geom name="object_tag" type="mesh" mesh="tag_sticker" material="tag" pos="0 0 0.0402" mass="1e-6" contype="0" conaffinity="0"/>
       <site name="object_tag" pos="0 0 0.04" size="0.002"/>
+      <geom name="object_foot0" type="sphere" size="0.002" pos="0.028 0 -0.038" mass="1e-5" group="3" condim="4" friction="1 0.01 0.0001" contype="2048" conaffinity="2047"/>
+      <geom name="object_foot1" type="sphere" size="0.002" pos="0.014 0.0242487 -0.038" mass="1e-5" group="3" condim="4" friction="1 0.01 0.0001" contype="2048" conaffinity="2047"/>
+      <geom name="object_foot2" type="sphere" size="0.002" pos="-0.014 0.0242487 -0.038" mass="1e-5" group="3" condim="4" friction="1 0.01 0.0001" contype="2048" conaffinity="2047"/>
+      <geom name="object_foot3" type="sphere" size="0.002" pos="-0.028 3.42901e-18 -0.038" mass="1e-5" group="3" condim="4" friction="1 0.01 0.0001" contype="2048" conaffinity="2047"/>
+      <geom name="object_foot4" type="sphere" size="0.002" pos="-0.014 -0.0242487 -0.038" mass="1e-5" group="3" condim="4" friction="1 0.01 0.0001" contype="2048" conaffinity="2047"/>
+      <geom name="object_foot5" type="sphere" size="0.002" pos="0.014 -0.0242487 -0.038" mass="1e-5" group="3" condim="4" friction="1 0.01 0.0001" contype="2048" conaffinity="2047"/>
     </body>
   </worldbody>
   <actuator>

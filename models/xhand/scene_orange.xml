@@ -77,7 +77,7 @@
       </body>
     </body>
     <!-- the object: its frame is the tracker's object frame (config/tags/objects.yaml) -->
-    <body name="object" pos="-0.005 0.0605302 0.0425599" quat="0.998201 -0.059964 -0 -0">
+    <body name="object" pos="-0.005 0.0853504 0.0395671" quat="0.998201 -0.059964 -0 -0">
       <freejoint name="object_free"/>
       <geom name="object" type="sphere" size="0.0375" mass="0.15" condim="4" friction="1 0.01 0.0001" contype="2048" conaffinity="2047" rgba="1 0.55 0.1 1"/>
       <geom name="object_tag" type="mesh" mesh="tag_sticker" material="tag" pos="0 0 0.0377" mass="1e-6" contype="0" conaffinity="0"/>
