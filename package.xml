@@ -55,6 +55,8 @@
   <!-- libtorch >= 1.13, CPU: Debian 12's libtorch-dev (config/rosdep.yaml); elsewhere
        the cxx11-ABI zip from pytorch.org, found with -DTorch_DIR (README) -->
   <depend>libtorch</depend>
+  <!-- headless rendering for the simulated camera: EGL + Mesa (config/rosdep.yaml) -->
+  <depend>egl-mesa</depend>
   <!-- the sandbox that evaluates generated gesture costs -->
   <depend>libseccomp-dev</depend>
 

@@ -31,3 +31,9 @@ libopenblas0-pthread:
 urdfdom:
   debian: [liburdfdom-dev]
   ubuntu: [liburdfdom-dev]
+
+# Headless OpenGL for the simulated camera (modex_render): EGL and Mesa's drivers,
+# whose surfaceless platform and llvmpipe software rasteriser need no display or GPU.
+egl-mesa:
+  debian: [libegl-dev, libegl1, libegl-mesa0, libgl1-mesa-dri]
+  ubuntu: [libegl-dev, libegl1, libegl-mesa0, libgl1-mesa-dri]

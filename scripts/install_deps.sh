@@ -24,6 +24,9 @@ PACKAGES=(
   # the real setup: camera images, AprilTags, diagnostics; the LLM client's HTTP
   libopencv-dev libcv-bridge-dev libimage-transport-dev libapriltag-dev
   libdiagnostic-updater-dev libcurl4-openssl-dev
+  # the simulated camera: MuJoCo's offscreen renderer on a headless EGL context,
+  # Mesa's surfaceless platform and llvmpipe software rasteriser (no display, no GPU)
+  libegl-dev libegl1 libegl-mesa0 libgl1-mesa-dri
   # the cost sandbox's system-call filter (untrusted, LLM-written cost functions)
   libseccomp-dev pkg-config
   libgtest-dev

@@ -26,7 +26,6 @@ static void writePpm(const cv::Mat& rgb, const std::string& path) {
 // Renders, tracks and draws what the tracker found; returns how many poses it gave.
 static size_t shoot(const ObjectScene& scene, const std::string& out, const std::string& label, bool curl_middle) {
   mjModel* m = mj_copyModel(nullptr, scene.mj());
-  render::drawTagTextures(m);
   mjData* d = mj_makeData(m);
   mj_copyData(d, m, scene.mjdata());
   if (curl_middle) {  // posed, not simulated: the finger over the tag

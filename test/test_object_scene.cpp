@@ -35,7 +35,7 @@ struct Rendering {
   Rendering(const ObjectScene& scene, const render::Effects& effects = {}) {
     gl = std::make_unique<render::GlContext>();
     model = mj_copyModel(nullptr, scene.mj());
-    EXPECT_EQ(render::drawTagTextures(model), 1);
+    EXPECT_EQ(render::drawTagTextures(model), 1);  // the camera draws its own copy's; counted here
     data = mj_makeData(model);
     camera = std::make_unique<render::SceneCamera>(model, render::Intrinsics{}, effects);
     camera->setPose(render::Placement{}.pose());
@@ -184,10 +184,13 @@ TEST(SceneCamera, RendersTheTagDeterministically) {
 // where the scene has it; after the object is moved and turned too.
 TEST(SceneCamera, TrackerPoseAgreesWithGroundTruth) {
   const vision::TrackerConfig cfg = vision::loadTrackerConfig(kTags);
+  for (int samples : {0, 4})  // not anti-aliased (the default, 3.5x faster) and anti-aliased
   for (const auto& name : objectSceneNames()) {
     ObjectScene s(name);
     settle(s, 1.0);
-    Rendering r(s);
+    render::Effects effects;
+    effects.antialias_samples = samples;
+    Rendering r(s, effects);
     vision::TagTracker tracker(cfg);
     for (int trial = 0; trial < 3; ++trial) {
       if (trial > 0) {  // moved by hand: 1 cm along x, turned about the vertical
@@ -204,8 +207,8 @@ TEST(SceneCamera, TrackerPoseAgreesWithGroundTruth) {
       const double dp = (seen->camera_T_object.translation() - truth.translation()).norm();
       const double da = angleBetween(seen->camera_T_object.linear(), truth.linear());
       const double dyaw = std::remainder(seen->state.yaw - vision::stateYaw(truth.linear()), 2 * M_PI);
-      std::printf("%s trial %d: position error %.2f mm, rotation error %.2f deg, yaw error %.3f deg\n", name.c_str(),
-                  trial, 1e3 * dp, da * 180 / M_PI, dyaw * 180 / M_PI);
+      std::printf("samples %d, %s trial %d: position error %.2f mm, rotation error %.2f deg, yaw error %.3f deg\n", samples,
+                  name.c_str(), trial, 1e3 * dp, da * 180 / M_PI, dyaw * 180 / M_PI);
       // measured over the 9 views: at most 0.98 mm and 0.11 deg of yaw (the 2 mm / 1 deg)
       EXPECT_LT(dp, 0.002) << name;
       EXPECT_LT(std::abs(dyaw), 1.0 * M_PI / 180) << name;

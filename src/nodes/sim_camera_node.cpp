@@ -21,6 +21,7 @@
 //             ~position [x y z], ~look_at [x y z], ~up [x y z] (world; default
 //             0.40 m above the palm looking down), ~encoding (mono8 | rgb8),
 //             ~noise_sigma (grey levels), ~blur_sigma (pixels), ~seed,
+//             ~antialias_samples (0; 4 smooths edges at 3.5x the frame time),
 //             ~frame_id (camera_color_optical_frame), ~world_frame (world).
 #include <geometry_msgs/Pose.h>
 #include <geometry_msgs/PoseStamped.h>
@@ -57,7 +58,6 @@ class SimCameraNode {
         joint_qpos_[mj_id2name(model_, mjOBJ_JOINT, j)] = model_->jnt_qposadr[j];
       }
     }
-    render::drawTagTextures(model_);
 
     render::Intrinsics k;
     k.width = pnh.param("width", k.width);
@@ -70,6 +70,7 @@ class SimCameraNode {
     fx.noise_sigma = pnh.param("noise_sigma", fx.noise_sigma);
     fx.blur_sigma = pnh.param("blur_sigma", fx.blur_sigma);
     fx.seed = static_cast<std::uint64_t>(pnh.param("seed", 1));
+    fx.antialias_samples = pnh.param("antialias_samples", fx.antialias_samples);
     encoding_ = pnh.param<std::string>("encoding", "mono8");
     if (encoding_ != "mono8" && encoding_ != "rgb8") {
       throw Error("parameter ~encoding is '" + encoding_ + "' (expected mono8 or rgb8)");

@@ -26,6 +26,7 @@ std::string Intrinsics::problem() const {
 std::string Effects::problem() const {
   if (!(noise_sigma >= 0) || !std::isfinite(noise_sigma)) return "noise_sigma must be a finite number >= 0";
   if (!(blur_sigma >= 0) || !std::isfinite(blur_sigma) || blur_sigma > 50) return "blur_sigma must be in [0, 50] pixels";
+  if (antialias_samples < 0 || antialias_samples > 16) return "antialias_samples must be in 0..16";
   return "";
 }
 
@@ -81,33 +82,49 @@ Eigen::Isometry3d lookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& targ
   return T;
 }
 
-SceneCamera::SceneCamera(const mjModel* model, const Intrinsics& intrinsics, const Effects& effects)
-    : model_(model), intrinsics_(intrinsics), effects_(effects) {
+SceneCamera::SceneCamera(const mjModel* scene, const Intrinsics& intrinsics, const Effects& effects)
+    : intrinsics_(intrinsics), effects_(effects) {
   if (const std::string p = intrinsics.problem(); !p.empty()) throw Error("camera intrinsics: " + p);
   if (const std::string p = effects.problem(); !p.empty()) throw Error("camera effects: " + p);
+  const mjModel* model = scene;
   if (intrinsics.width > model->vis.global.offwidth || intrinsics.height > model->vis.global.offheight) {
     throw Error("camera image " + std::to_string(intrinsics.width) + "x" + std::to_string(intrinsics.height) +
                 " is larger than the scene's offscreen buffer " + std::to_string(model->vis.global.offwidth) + "x" +
                 std::to_string(model->vis.global.offheight) + " (<visual><global offwidth offheight>)");
   }
+  model_ = mj_copyModel(nullptr, scene);
+  try {
+    drawTagTextures(model_);
+  } catch (...) {
+    mj_deleteModel(model_);
+    throw;
+  }
+  model_->vis.quality.offsamples = effects.antialias_samples;
   mjv_defaultScene(&scene_);
   mjv_defaultOption(&option_);
   mjv_defaultCamera(&camera_);
   mjr_defaultContext(&context_);
-  mjv_makeScene(model, &scene_, 2000);
-  mjr_makeContext(model, &context_, mjFONTSCALE_100);
+  mjv_makeScene(model_, &scene_, 2000);
+  mjr_makeContext(model_, &context_, mjFONTSCALE_100);
   mjr_setBuffer(mjFB_OFFSCREEN, &context_);
   if (context_.currentBuffer != mjFB_OFFSCREEN) {
     mjr_freeContext(&context_);
     mjv_freeScene(&scene_);
+    mj_deleteModel(model_);
     throw Error("camera: MuJoCo has no offscreen buffer on this OpenGL context");
   }
   for (int g = 0; g < mjNGROUP; ++g) option_.sitegroup[g] = 0;  // sites are markers for people, not seen
+  // Shadow maps (4096 x 4096 by default) and reflections cost most of a frame in a
+  // software rasteriser (163 ms -> see docs/real_inhand.md); the tag needs neither.
+  scene_.flags[mjRND_SHADOW] = 0;
+  scene_.flags[mjRND_REFLECTION] = 0;
+  scene_.flags[mjRND_SKYBOX] = 0;
 }
 
 SceneCamera::~SceneCamera() {
   mjr_freeContext(&context_);
   mjv_freeScene(&scene_);
+  mj_deleteModel(model_);
 }
 
 void SceneCamera::setPose(const Eigen::Isometry3d& T) {

@@ -28,6 +28,11 @@ struct Effects {
   double noise_sigma = 0.0;  // Gaussian noise, grey levels (0 = none)
   double blur_sigma = 0.0;   // Gaussian blur, pixels (0 = none)
   std::uint64_t seed = 1;    // the noise of frame k is drawn from (seed, k): reproducible
+  // Multisample anti-aliasing (MuJoCo's offsamples), 0 = off: in a software
+  // rasteriser 4 (MuJoCo's default) takes 3.5x the frame time (47 ms instead of
+  // 13 ms here, docs/real_inhand.md), too slow for 30 Hz, and the tracker's
+  // poses come out the same (test_object_scene); blur_sigma stands in for the lens.
+  int antialias_samples = 0;
   std::string problem() const;
 };
 
@@ -54,10 +59,11 @@ struct Placement {
 
 class SceneCamera {
  public:
-  // `model` must outlive the camera and its textures must already be drawn
-  // (drawTagTextures). The context must be current. Bad intrinsics or
-  // effects, or an image larger than the model's offscreen buffer
-  // (<visual><global offwidth/offheight>): modex::Error saying which.
+  // Renders its own copy of `model` (tag textures drawn, drawTagTextures); the
+  // mjData given to render must be of `model` or a copy of it. The context must
+  // be current. Bad intrinsics or effects, a bad tag texture, or an image
+  // larger than the model's offscreen buffer (<visual><global offwidth/offheight>):
+  // modex::Error saying which.
   SceneCamera(const mjModel* model, const Intrinsics& intrinsics, const Effects& effects = {});
   ~SceneCamera();
   SceneCamera(const SceneCamera&) = delete;
@@ -75,7 +81,7 @@ class SceneCamera {
   std::uint64_t frames() const { return frames_; }
 
  private:
-  const mjModel* model_;
+  mjModel* model_ = nullptr;  // the camera's copy
   Intrinsics intrinsics_;
   Effects effects_;
   Eigen::Isometry3d pose_ = Eigen::Isometry3d::Identity();
