@@ -817,7 +817,9 @@ def xhand_object_scene(name, o):
                          % (k, rs, fmt(((r - rs) * math.cos(a), (r - rs) * math.sin(a), -h + rs)), XHAND_OBJECT_FRICTION,
                             Hand.OBJECT_BIT, Hand.FINGER_BITS | Hand.BASE_BIT))
     world.append('</body>')
-    return hand.mjcf(model="xhand_" + name, floor=False, world_extra=world, asset_extra=assets)
+    xml = hand.mjcf(model="xhand_" + name, floor=False, world_extra=world, asset_extra=assets)
+    # the camera's offscreen buffer: room for a D415's 1280x720 as well as 640x480
+    return xml.replace('<global offwidth="800" offheight="800"/>', '<global offwidth="1280" offheight="800"/>')
 
 
 HANDS = {"robotiq": robotiq, "allegro": allegro, "shadow": shadow, "myohand": myohand, "xhand": xhand}

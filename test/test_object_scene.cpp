@@ -139,8 +139,8 @@ TEST(SceneCamera, RefusesBadIntrinsicsAndEffects) {
   ObjectScene s("cube");
   render::GlContext gl;
   render::Intrinsics big;
-  big.width = 1280;
-  big.cx = 640;
+  big.width = 1600;  // the scenes' buffer is 1280 x 800
+  big.cx = 800;
   try {
     render::SceneCamera cam(s.mj(), big);
     FAIL() << "an image larger than the offscreen buffer was accepted";

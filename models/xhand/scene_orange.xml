@@ -3,7 +3,7 @@
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="Euler" cone="elliptic" impratio="10"/>
   <size nconmax="400" njmax="1600" nstack="1000000"/>
-  <visual><global offwidth="800" offheight="800"/></visual>
+  <visual><global offwidth="1280" offheight="800"/></visual>
   <default>
     <joint solreflimit="0.004 1" damping="1.5" armature="0.004" frictionloss="0.01"/>
     <geom condim="3" friction="1 0.005 0.0001" solref="0.01 1" rgba="0.75 0.75 0.78 1"/>
