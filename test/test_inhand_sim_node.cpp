@@ -486,10 +486,11 @@ TEST(InHandSimNode, AnUnknownSceneOrAnotherHandEndsTheNodeWithTheKnownOnes) {
     return out;
   };
   int status = 0;
-  std::string out = run("_scene:=cube", &status);
+  // (cube, orange and cylinder are the XHAND's object scenes, test_object_scene and sim_camera.test)
+  std::string out = run("_scene:=banana", &status);
   EXPECT_NE(status, 0) << out;
-  EXPECT_TRUE(contains(out, "unknown in-hand task 'cube'") && contains(out, "target2") && contains(out, "reorient8") &&
-              contains(out, "reorient100"))
+  EXPECT_TRUE(contains(out, "'banana'") && contains(out, "target2") && contains(out, "reorient8") &&
+              contains(out, "reorient100") && contains(out, "cube"))
       << out;
   out = run("_scene:=reorient8 _variant:=pyramid", &status);
   EXPECT_NE(status, 0) << out;

@@ -639,7 +639,8 @@ class SimHandNode {
   bool onSetFault(modex::SetActuatorFault::Request& req, modex::SetActuatorFault::Response& res) {
     res.success = false;
     if (inhand_ || object_) {
-      res.message = "set_fault is not available in the scene '" + scene_ + "' (faults are for the plain hand)";
+      res.message = std::string("set_fault is not available in the ") + (inhand_ ? "in-hand" : "object") + " scene '" +
+                    scene_ + "' (faults are for the plain hand)";
       return true;
     }
     const auto& names = hand_->description().actuators;
