@@ -216,6 +216,27 @@ TEST(SceneCamera, TrackerPoseAgreesWithGroundTruth) {
   }
 }
 
+// A camera's noise and a lens's blur: the tag is still found, about as well.
+TEST(SceneCamera, TrackerCopesWithNoiseAndBlur) {
+  const vision::TrackerConfig cfg = vision::loadTrackerConfig(kTags);
+  ObjectScene s("cube");
+  settle(s, 1.0);
+  render::Effects effects;
+  effects.noise_sigma = 4.0;  // grey levels
+  effects.blur_sigma = 1.0;   // pixels
+  Rendering r(s, effects);
+  vision::TagTracker tracker(cfg);
+  double worst = 0;
+  for (int frame = 0; frame < 5; ++frame) {  // five frames, five noise draws
+    const auto result = tracker.process(r.grey(s), cameraModel());
+    ASSERT_EQ(result.poses.size(), 1u) << "frame " << frame;
+    const Eigen::Isometry3d truth = truthInCamera(s, cfg, "cube", r.camera->pose());
+    worst = std::max(worst, (result.poses[0].camera_T_object.translation() - truth.translation()).norm());
+  }
+  std::printf("noise 4, blur 1 px: worst position error %.2f mm over 5 frames\n", 1e3 * worst);
+  EXPECT_LT(worst, 0.002);  // measured 0.60 mm
+}
+
 // Hidden tags are not reported: the cube turned tag-down, and a finger between the camera and the tag.
 TEST(SceneCamera, HiddenTagIsNotReported) {
   const vision::TrackerConfig cfg = vision::loadTrackerConfig(kTags);
