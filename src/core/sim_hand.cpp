@@ -36,8 +36,11 @@ std::shared_ptr<const SimModel> SimModel::load(const HandDescription& d) {
     throw Error(where + ": the model has " + std::to_string(mm->nu) + " actuators, the YAML says dims.action " +
                 std::to_string(d.action_dim));
   }
-  if (mm->njnt != d.joint_dim) {
-    throw Error(where + ": the model has " + std::to_string(mm->njnt) + " joints, the YAML says dims.joints " +
+  // A free joint is an object in the hand's scene (models/xhand/scene_*.xml), not one of the hand's joints.
+  int hand_joints = 0;
+  for (int j = 0; j < mm->njnt; ++j) hand_joints += mm->jnt_type[j] != mjJNT_FREE;
+  if (hand_joints != d.joint_dim) {
+    throw Error(where + ": the model has " + std::to_string(hand_joints) + " joints, the YAML says dims.joints " +
                 std::to_string(d.joint_dim));
   }
   for (const auto& name : d.actuators) {
@@ -53,6 +56,7 @@ std::shared_ptr<const SimModel> SimModel::load(const HandDescription& d) {
   m->hand_body_ = mj_name2id(mm, mjOBJ_BODY, d.hand_frame.c_str());
   if (m->hand_body_ < 0) throw Error(where + ": no body named '" + d.hand_frame + "' for hand_frame");
   for (int j = 0; j < mm->njnt; ++j) {
+    if (mm->jnt_type[j] == mjJNT_FREE) continue;
     m->joint_names_.push_back(mj_id2name(mm, mjOBJ_JOINT, j));
     m->joint_qpos_.push_back(mm->jnt_qposadr[j]);
   }
@@ -138,11 +142,13 @@ HandSnapshot SimHand::snapshot() const {
   HandSnapshot s;
   s.time = data_->time;
   fingertips(&s.fingertips);
-  s.joint_positions.resize(m->njnt);
-  s.joint_velocities.resize(m->njnt);
-  for (int j = 0; j < m->njnt; ++j) {
-    s.joint_positions[j] = data_->qpos[m->jnt_qposadr[j]];
-    s.joint_velocities[j] = data_->qvel[m->jnt_dofadr[j]];
+  const int n = static_cast<int>(model_->jointNames().size());
+  s.joint_positions.resize(n);
+  s.joint_velocities.resize(n);
+  for (int j = 0, k = 0; j < m->njnt; ++j) {
+    if (m->jnt_type[j] == mjJNT_FREE) continue;  // an object's, not the hand's
+    s.joint_positions[k] = data_->qpos[m->jnt_qposadr[j]];
+    s.joint_velocities[k++] = data_->qvel[m->jnt_dofadr[j]];
   }
   s.action = action_;
   return s;

@@ -12,6 +12,11 @@
 // Faults set before start-up apply from the first byte (e.g. a hand mute from the start).
 // Ground truth: ~joint_states (the emulated joints), ~mode (powerless/position) and
 // ~bad_targets (joint targets received non-finite or outside the joints' ranges).
+// ~scene (cube | orange | cylinder): the emulated hand holds that object
+// (models/xhand/scene_<object>.xml), whose pose, not on the wire, is ground truth
+// on ~object_truth (geometry_msgs/PoseStamped, ~world_frame): for evaluation and
+// sim_camera_node only.
+#include <geometry_msgs/PoseStamped.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
 #include <std_msgs/String.h>
@@ -21,6 +26,7 @@
 #include <thread>
 
 #include "modex/core/error.h"
+#include "modex/core/object_scene.h"
 #include "modex/xhand/emulator.h"
 
 namespace modex {
@@ -31,7 +37,13 @@ class XhandEmulatorNode {
  public:
   XhandEmulatorNode(ros::NodeHandle& pnh) : pnh_(pnh) {
     const std::string root = pnh.param<std::string>("package_root", defaultPackageRoot());
-    const HandDescription hand = loadHand(pnh.param<std::string>("hand", "xhand"), root);
+    HandDescription hand = loadHand(pnh.param<std::string>("hand", "xhand"), root);
+    const std::string scene = pnh.param<std::string>("scene", "");
+    if (!scene.empty()) {
+      if (hand.name != "xhand") throw Error("parameter ~scene '" + scene + "' is on the XHAND, not '" + hand.name + "'");
+      hand.mjcf_path = objectScenePath(scene, root);  // unknown: the error lists the known ones
+    }
+    world_frame_ = pnh.param<std::string>("world_frame", "world");
     const int id = pnh.param("hand_id", 0);
     if (id < 0 || id > 253) throw Error("parameter ~hand_id must be 0..253, got " + std::to_string(id));
     const std::string link = pnh.param<std::string>("link", "");
@@ -44,6 +56,7 @@ class XhandEmulatorNode {
     joint_pub_ = pnh.advertise<sensor_msgs::JointState>("joint_states", 10);
     mode_pub_ = pnh.advertise<std_msgs::String>("mode", 10, true);
     bad_pub_ = pnh.advertise<std_msgs::UInt64>("bad_targets", 1, true);
+    if (!scene.empty()) truth_pub_ = pnh.advertise<geometry_msgs::PoseStamped>("object_truth", 10, true);
     readFaults();  // before the first byte is served
     announce();
     timer_ = pnh.createTimer(ros::Duration(0.05), &XhandEmulatorNode::onTimer, this);
@@ -123,6 +136,21 @@ class XhandEmulatorNode {
     for (int j = 0; j < kJoints; ++j) js.name.emplace_back(kJointNames[j]);
     js.position = q;
     joint_pub_.publish(js);
+    Eigen::Isometry3d T;
+    if (truth_pub_ && emulator_->objectPose(&T)) {
+      geometry_msgs::PoseStamped p;
+      p.header.stamp = js.header.stamp;
+      p.header.frame_id = world_frame_;
+      p.pose.position.x = T.translation().x();
+      p.pose.position.y = T.translation().y();
+      p.pose.position.z = T.translation().z();
+      const Eigen::Quaterniond q(T.linear());
+      p.pose.orientation.w = q.w();
+      p.pose.orientation.x = q.x();
+      p.pose.orientation.y = q.y();
+      p.pose.orientation.z = q.z();
+      truth_pub_.publish(p);
+    }
     const EmulatorStats stats = emulator_->stats();
     if (stats.bad_targets != last_bad_ || !bad_published_) {
       std_msgs::UInt64 b;
@@ -148,7 +176,8 @@ class XhandEmulatorNode {
   int last_mode_ = -1;
   std::uint64_t last_bad_ = 0;
   bool bad_published_ = false;
-  ros::Publisher path_pub_, joint_pub_, mode_pub_, bad_pub_;
+  ros::Publisher path_pub_, joint_pub_, mode_pub_, bad_pub_, truth_pub_;
+  std::string world_frame_;
   ros::Timer timer_;
 };
 

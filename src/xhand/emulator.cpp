@@ -63,6 +63,18 @@ std::vector<double> Emulator::jointPositions() const {
   return std::vector<double>(s.joint_positions.data(), s.joint_positions.data() + s.joint_positions.size());
 }
 
+bool Emulator::objectPose(Eigen::Isometry3d* T) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const mjModel* m = hand_.model().mj();
+  const int b = mj_name2id(m, mjOBJ_BODY, "object");
+  if (b < 0) return false;
+  const mjData* d = hand_.mjdata();
+  T->setIdentity();
+  T->translation() = Eigen::Map<const Eigen::Vector3d>(d->xpos + 3 * b);
+  T->linear() = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(d->xmat + 9 * b);
+  return true;
+}
+
 // The simulated hand lives in wall time: each request advances it by the time
 // since the last one (capped, so a long pause does not cost a long catch-up).
 void Emulator::advancePhysics() {

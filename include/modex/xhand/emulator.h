@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cstdint>
 #include <memory>
+#include <Eigen/Geometry>
 #include <mutex>
 #include <random>
 #include <string>
@@ -62,6 +63,10 @@ class Emulator {
   EmulatorFaults faults() const;
   EmulatorStats stats() const;
   std::vector<double> jointPositions() const;  // wire order, radians
+  // The simulated world's ground truth, not on the wire: the pose (world frame)
+  // of the body "object" when the hand's model is an object scene
+  // (models/xhand/scene_*.xml). False, nothing written, when it has none.
+  bool objectPose(Eigen::Isometry3d* world_T_object) const;
   std::uint8_t handId() const { return hand_id_; }
 
  private:
