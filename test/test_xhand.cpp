@@ -18,6 +18,7 @@
 
 #include "modex/core/error.h"
 #include "modex/xhand/bridge.h"
+#include "modex/core/object_scene.h"
 #include "modex/xhand/emulator.h"
 
 using namespace modex;
@@ -1172,4 +1173,20 @@ TEST(XhandSerial, EmulatorOnAPtyUnplugAndReplug) {
   EXPECT_TRUE(back) << client.stats().last_error;
   EXPECT_GE(client.stats().connects, 2u);
   EXPECT_NE(client.stats().last_error.find(link), std::string::npos) << client.stats().last_error;
+}
+
+// The emulated hand may hold one of the object scenes' objects (xhand_emulator_node
+// ~scene): the same 12 joints on the wire, and the object's pose as ground truth.
+TEST(XhandEmulator, HoldsAnObjectSceneAndKnowsTheObjectsPose) {
+  HandDescription d = loadHand("xhand");
+  Emulator plain(d, 0);
+  Eigen::Isometry3d T;
+  EXPECT_FALSE(plain.objectPose(&T));
+  d.mjcf_path = objectScenePath("cube");
+  Emulator holding(d, 0);
+  EXPECT_EQ(holding.jointPositions().size(), 12u);
+  ASSERT_TRUE(holding.objectPose(&T));
+  // the cube starts above the palm of the upturned hand (models/xhand/scene_cube.xml)
+  EXPECT_GT(T.translation().z(), 0.02);
+  EXPECT_NEAR(T.translation().y(), 0.059, 0.005);
 }
