@@ -138,6 +138,15 @@ class SimHandNode {
     scene_ = pnh.param<std::string>("scene", "");
     const auto objects = objectSceneNames(root);
     const bool object_scene = std::find(objects.begin(), objects.end(), scene_) != objects.end();
+    if (!scene_.empty() && !object_scene) {  // neither kind: the error lists both
+      const auto tasks = inhandTable(root).taskNames();
+      if (std::find(tasks.begin(), tasks.end(), scene_) == tasks.end()) {
+        std::string known;
+        for (const auto& t : tasks) known += (known.empty() ? "" : ", ") + t;
+        for (const auto& o : objects) known += ", " + o;
+        throw Error("parameter ~scene is '" + scene_ + "' (known: " + known + ")");
+      }
+    }
     std::string hand_name = pnh.param<std::string>("hand", scene_.empty() ? "allegro" : (object_scene ? "xhand" : "myohand"));
     const auto seed = static_cast<std::uint64_t>(pnh.param("seed", 0));
     if (scene_.empty()) {
@@ -162,17 +171,6 @@ class SimHandNode {
       }
       options.start = start == "settled" ? InHandOptions::Start::kSettled : InHandOptions::Start::kAuthors;
       // unknown scene or variant: modex::Error listing the known ones
-      std::string known;
-      for (const auto& o : objects) known += ", " + o;
-      if (!inhandTable(root).tasks.empty()) {
-        bool task = false;
-        for (const auto& t : inhandTable(root).taskNames()) task = task || t == scene_;
-        if (!task) {
-          std::string tasks;
-          for (const auto& t : inhandTable(root).taskNames()) tasks += (tasks.empty() ? "" : ", ") + t;
-          throw Error("parameter ~scene is '" + scene_ + "' (known: " + tasks + known + ")");
-        }
-      }
       inhand_ = std::make_unique<InHandSim>(scene_, seed, pnh.param<std::string>("variant", ""), options, root);
       object_frame_ = pnh.param<std::string>("object_frame", "object");
       goal_frame_ = pnh.param<std::string>("goal_frame", "object_goal");
