@@ -65,6 +65,8 @@ target_compile_options(modex_learn PRIVATE -Wall)
 
 # --- planning: dynamics, costs, optimisers (CEM with the inverse model's prior, RS, BGD), MPC ---
 add_library(modex_plan
+  src/plan/parallel.cpp
+  src/plan/dense_stack.cpp
   src/plan/planner.cpp
   src/plan/sim_dynamics.cpp
   src/plan/reach_planner.cpp
@@ -72,7 +74,7 @@ add_library(modex_plan
   src/plan/inhand_planner.cpp
   src/plan/inhand_study.cpp)
 target_include_directories(modex_plan PUBLIC include)
-target_link_libraries(modex_plan PUBLIC modex_learn)
+target_link_libraries(modex_plan PUBLIC modex_learn ${CMAKE_DL_LIBS})
 target_compile_options(modex_plan PRIVATE -Wall)
 
 # --- ROS side: message conversions and bag I/O, shared by the nodes and the tool ---

@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
+#include <mutex>
 #include <cstdio>
 #include <initializer_list>
 #include <filesystem>
@@ -202,6 +204,107 @@ TEST(Planner, MethodsConfigurationAndTargetsAreChecked) {
   EXPECT_THROW(ReachPlanner(hand, Setting::kQuasiStatic, Method::kFmCem, PlannerConfig::defaults(Setting::kQuasiStatic), none), Error);
   none.simulator = SimModel::load(hand);
   EXPECT_NO_THROW(ReachPlanner(hand, Setting::kQuasiStatic, Method::kSimCem, PlannerConfig::defaults(Setting::kQuasiStatic), none));
+}
+
+// The planner on every core: the sample batch split across threads gives the same
+// trajectories as one thread and as the network's own forward pass.
+TEST(LearnedDynamics, FastRolloutMatchesTheNetworkForEveryThreadCount) {
+  const HandDescription hand = loadHand("myohand");
+  learn::ModelInfo info;  // the MyoHand sequential model's shape, random weights
+  info.kind = learn::ModelKind::kForward;
+  info.hand = hand.name;
+  info.setting = Setting::kSequential;
+  info.state_dim = hand.state_dim;
+  info.action_dim = hand.action_dim;
+  info.hidden = {256, 256, 256, 256};
+  for (int i = 0; i < hand.state_dim; ++i) {
+    info.state_mean.push_back(0.03f + 0.002f * i);
+    info.state_std.push_back(0.01f + 0.001f * i);
+  }
+  torch::manual_seed(3);
+  auto model = std::make_shared<learn::InternalModel>(info, learn::Mlp(info.inputs(), info.hidden, info.outputs()));
+  const torch::Tensor start = torch::rand({hand.state_dim}) * 0.04f + 0.03f;
+  const torch::Tensor actions = torch::rand({37, 4, hand.action_dim}) * 2 - 1;
+  torch::Tensor want;
+  {
+    torch::NoGradGuard no_grad;
+    torch::Tensor s = start.reshape({1, -1}).expand({37, hand.state_dim}).contiguous();
+    std::vector<torch::Tensor> ref;
+    for (int t = 0; t < 4; ++t) {
+      s = model->predictNext(s, actions.select(1, t));
+      ref.push_back(s);
+    }
+    want = torch::stack(ref, 1);
+  }
+  torch::Tensor one;
+  LearnedDynamics(model, 1).rollout(start, actions, &one);
+  ASSERT_TRUE(torch::allclose(one, want, 1e-4, 1e-6)) << "max diff " << (one - want).abs().max().item<double>();
+  for (int threads : {1, 2, 3}) {
+    for (bool fused : {true, false}) {
+      LearnedDynamics dyn(model, threads, fused);
+      EXPECT_EQ(dyn.threads(), threads);
+      // a full batch, then smaller ones (fewer rows than threads too) on the same buffers
+      for (int64_t n : {37, 5, 2, 1, 37}) {
+        torch::Tensor traj;
+        dyn.rollout(start, actions.slice(0, 0, n), &traj);
+        ASSERT_EQ(traj.sizes(), want.slice(0, 0, n).sizes());
+        EXPECT_TRUE(torch::allclose(traj, one.slice(0, 0, n), 1e-4, 1e-6))
+            << threads << " threads, fused " << fused << ", " << n << " rows: max diff from one thread "
+            << (traj - one.slice(0, 0, n)).abs().max().item<double>();
+        EXPECT_TRUE(torch::allclose(traj, want.slice(0, 0, n), 1e-4, 1e-6))
+            << threads << " threads, fused " << fused << ", " << n << " rows: max diff from the network "
+            << (traj - want.slice(0, 0, n)).abs().max().item<double>();
+      }
+    }
+  }
+  torch::Tensor traj;
+  EXPECT_THROW(LearnedDynamics(model, 2).rollout(start, torch::zeros({4, 2, 3}), &traj), Error);
+  EXPECT_THROW(LearnedDynamics(model, 0), Error);
+}
+
+TEST(LearnedDynamics, ThreadCountsAreCheckedAndEveryPartRunsOnce) {
+  PlannerConfig c = PlannerConfig::defaults(Setting::kSequential);
+  EXPECT_EQ(c.threads, 1);
+  c.threads = 2;
+  EXPECT_NO_THROW(c.validate(Method::kModex));
+  for (int bad : {0, -1, maxPlannerThreads() + 1}) {
+    c.threads = bad;
+    try {
+      c.validate(Method::kFmCem);
+      FAIL() << bad;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("threads must be in [1, " + std::to_string(maxPlannerThreads())),
+                std::string::npos) << e.what();
+    }
+  }
+  EXPECT_EQ(checkedThreads(3, "--threads"), 3);
+  for (double bad : {0.0, 2.5, 1e9, static_cast<double>(NAN)}) {
+    try {
+      checkedThreads(bad, "--threads");
+      FAIL() << bad;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("--threads must be"), std::string::npos) << e.what();
+    }
+  }
+  PartPool pool(3);
+  for (int64_t n : {1, 2, 3, 7, 100}) {
+    std::vector<int> seen(n, 0);
+    pool.run(n, [&](int, int64_t lo, int64_t hi) {
+      for (int64_t i = lo; i < hi; ++i) ++seen[i];
+    });
+    EXPECT_EQ(std::count(seen.begin(), seen.end(), 1), n) << n;
+  }
+  // an exception in a worker's part reaches the caller, and the pool goes on working
+  EXPECT_THROW(pool.run(9, [](int part, int64_t, int64_t) {
+    if (part == 2) throw Error("part 2 failed");
+  }), Error);
+  int calls = 0;
+  std::mutex m;
+  pool.run(9, [&](int, int64_t, int64_t) {
+    std::lock_guard<std::mutex> lock(m);
+    ++calls;
+  });
+  EXPECT_EQ(calls, 3);
 }
 
 TEST(Metrics, ReachErrorsOnHandMadeCases) {

@@ -34,7 +34,7 @@ GesturePlanner::GesturePlanner(const HandDescription& hand, const plan::ModelSet
   }
   config_.planner.validate(plan::Method::kFmCem);
   if (config_.mpc_steps < 1) throw Error("gesture mpc_steps must be >= 1");
-  dynamics_ = std::make_unique<plan::LearnedDynamics>(models.forward);
+  dynamics_ = std::make_unique<plan::LearnedDynamics>(models.forward, config_.planner.threads);
   cem_ = std::make_unique<plan::CemOptimizer>(config_.planner);
 }
 

@@ -17,6 +17,9 @@
 // `command` and waits for a fresh `state`. Models: ~forward_model and
 // ~inverse_model (files), loaded on first use and again whenever the
 // parameters change; each is checked against the hand's get_info.
+// ~threads (default: all cores): the planner's rollouts split the sample batch
+// across this many threads, one GEMM stream each; torch and OpenBLAS are pinned
+// to one thread so that the two do not oversubscribe the cores.
 #include <ros/ros.h>
 #include <std_srvs/Trigger.h>
 #include <visualization_msgs/MarkerArray.h>
@@ -37,6 +40,7 @@
 #include "modex/core/input_checks.h"
 #include "modex/gesture/gesture_planner.h"
 #include "modex/gesture/llm_client.h"
+#include "modex/plan/parallel.h"
 #include "modex/plan/reach_planner.h"
 #include "modex/ros/conversions.h"
 #include "reorient_service.h"
@@ -147,6 +151,8 @@ class PlannerNode {
     const double model_gib = pnh.param("max_model_gib", 1.0);
     if (!(model_gib > 0) || !std::isfinite(model_gib)) throw Error("parameter ~max_model_gib must be > 0");
     max_model_bytes_ = static_cast<std::uintmax_t>(model_gib * (1ull << 30));
+    threads_ = threadsParam(pnh, "threads");
+    plan::pinMathThreads(1);  // the planner's threads each run one GEMM stream
     env_ = std::make_unique<RosHand>(hand_nh_, info_, setting_);
     markers_ = pnh.advertise<visualization_msgs::MarkerArray>("markers", 1, true);
     startSandbox();
@@ -155,11 +161,23 @@ class PlannerNode {
     services_.push_back(pnh.advertiseService("stop", &PlannerNode::onStop, this));
     services_.push_back(pnh.advertiseService("gesture", &PlannerNode::onGesture, this));
     reorient_ = std::make_unique<ReorientService>(pnh, hand_nh_, &stop_, &busy_);
-    ROS_INFO("planner_node: hand '%s' (%d fingertips, %d actions), %s setting", hand_.name.c_str(),
-             hand_.state_dim / 3, hand_.action_dim, settingName(setting_).c_str());
+    ROS_INFO("planner_node: hand '%s' (%d fingertips, %d actions), %s setting, %d planner threads (%s)",
+             hand_.name.c_str(), hand_.state_dim / 3, hand_.action_dim, settingName(setting_).c_str(), threads_,
+             plan::mathThreadsDescription().c_str());
   }
 
  private:
+  // An integer in [1, 4 x cores], all cores when unset; anything else refused at start, naming it.
+  static int threadsParam(ros::NodeHandle& pnh, const std::string& name) {
+    if (!pnh.hasParam(name)) return plan::hardwareThreads();
+    XmlRpc::XmlRpcValue x;
+    if (!pnh.getParam(name, x) || x.getType() != XmlRpc::XmlRpcValue::TypeInt) {
+      throw Error("parameter ~" + name + " must be an integer (planner threads; unset: all " +
+                  std::to_string(plan::hardwareThreads()) + " cores)");
+    }
+    return plan::checkedThreads(static_cast<int>(x), "parameter ~" + name);
+  }
+
   // (Re)loads models and the planner for a method when parameters changed.
   // (Re)loads the model files named by ~forward_model and ~inverse_model when they changed.
   void loadModels() {
@@ -232,6 +250,7 @@ class PlannerNode {
       cfg.beta = pnh_.param("beta", cfg.beta);
       cfg.epsilon = pnh_.param("epsilon", cfg.epsilon);
       cfg.rs_samples = pnh_.param("rs_samples", cfg.rs_samples);
+      cfg.threads = threads_;
       // sample counts that would exhaust memory or never finish a step
       if (cfg.samples > 1000000 || cfg.rs_samples > 10000000 || cfg.iterations > 10000) {
         throw Error("planner parameters out of range: ~samples " + std::to_string(cfg.samples) + " (at most 1000000), " +
@@ -576,6 +595,7 @@ class PlannerNode {
       if (!models_.forward) throw Error("no forward model: set ~forward_model to a quasi-static model file");
       gesture::GestureConfig cfg = gesture::GestureConfig::defaults(hand_.name);
       cfg.mpc_steps = req.max_steps > 0 ? req.max_steps : pnh_.param("gesture_steps", cfg.mpc_steps);
+      cfg.planner.threads = threads_;
       gesture::GesturePlanner planner(hand_, models_, cfg);
       // stop_ itself reaches into every cost call: ~stop interrupts a running evaluation
       const gesture::GestureResult r = planner.realise(*env_, cost, &stop_, [&](const plan::PlanResult& p) {
@@ -629,6 +649,7 @@ class PlannerNode {
   ros::NodeHandle pnh_, hand_nh_;
   double target_bound_m_ = 1.0;
   std::uintmax_t max_model_bytes_ = 0;
+  int threads_ = 1;
   modex::GetHandInfo::Response info_;
   HandDescription hand_;
   Setting setting_;

@@ -67,8 +67,8 @@ plan::InHandMpc& ReorientService::mpc() {
                   " (20..1000000), ~inhand_horizon " + std::to_string(cfg.horizon) + " (1..1000), ~inhand_iterations " +
                   std::to_string(cfg.iterations) + " (1..10000)");
     }
-    const int threads = pnh_.param("inhand_threads", 1);
-    if (threads < 1 || threads > 256) throw Error("~inhand_threads must be in [1, 256]");
+    // all cores by default, as ~threads: the node pins torch and OpenBLAS to one thread
+    const int threads = plan::checkedThreads(pnh_.param("inhand_threads", plan::hardwareThreads()), "~inhand_threads");
     mpc_ = std::make_unique<plan::InHandMpc>(model, cfg, plan::InHandCostConfig{}, threads);
     model_path_ = path;
   }

@@ -7,67 +7,6 @@
 
 namespace modex::plan {
 
-// ---------------------------------------------------------------- dense stack
-DenseStack::DenseStack(learn::Mlp& net, const std::vector<int64_t>& split) {
-  torch::NoGradGuard no_grad;
-  auto& layers = net->layers;
-  for (size_t i = 0; i < layers->size(); ++i) {
-    auto lin = layers[i]->as<torch::nn::Linear>();
-    weights_t_.push_back(lin->weight.detach().t().contiguous().clone());
-    biases_.push_back(lin->bias.detach().clone());
-  }
-  int64_t at = 0;
-  for (int64_t w : split) {
-    first_parts_.push_back(weights_t_[0].slice(0, at, at + w).contiguous());
-    at += w;
-  }
-  if (at != weights_t_[0].size(0)) throw Error("DenseStack: the input split does not cover the first layer");
-}
-
-void DenseStack::foldInputAffine(size_t part, const torch::Tensor& scale, const torch::Tensor& shift) {
-  // W (x * s + b) = (W diag s) x + W b; weights are stored transposed, [in, out]
-  biases_[0] = biases_[0] + shift.matmul(first_parts_[part]);
-  first_parts_[part] = (first_parts_[part] * scale.unsqueeze(1)).contiguous();
-}
-
-void DenseStack::foldOutputAffine(const torch::Tensor& scale, const torch::Tensor& shift) {
-  weights_t_.back() = (weights_t_.back() * scale.unsqueeze(0)).contiguous();
-  biases_.back() = biases_.back() * scale + shift;
-  if (weights_t_.size() == 1) {  // one layer: the first parts are that layer
-    for (auto& p : first_parts_) p = (p * scale.unsqueeze(0)).contiguous();
-  }
-}
-
-const torch::Tensor& DenseStack::run(const std::vector<torch::Tensor>& inputs) {
-  const int64_t n = inputs[0].size(0);
-  if (n != rows_) {
-    buffers_.clear();
-    for (const auto& w : weights_t_) buffers_.push_back(torch::empty({n, w.size(1)}));
-    rows_ = n;
-  }
-  torch::addmm_out(buffers_[0], biases_[0], inputs[0], first_parts_[0]);
-  for (size_t p = 1; p < inputs.size(); ++p) buffers_[0].addmm_(inputs[p], first_parts_[p]);
-  for (size_t l = 1; l < weights_t_.size(); ++l) {
-    buffers_[l - 1].relu_();
-    torch::addmm_out(buffers_[l], biases_[l], buffers_[l - 1], weights_t_[l]);
-  }
-  return buffers_.back();
-}
-
-DenseStack DenseStack::workspace() const {
-  DenseStack w;
-  w.first_parts_ = first_parts_;
-  w.weights_t_ = weights_t_;
-  w.biases_ = biases_;
-  return w;
-}
-
-double DenseStack::flopsPerRow() const {
-  double f = 0;
-  for (const auto& w : weights_t_) f += 2.0 * w.size(0) * w.size(1);
-  return f;
-}
-
 // ---------------------------------------------------------------- dynamics
 InHandDynamics::InHandDynamics(std::shared_ptr<learn::LearnedInHandModel> model, int threads)
     : model_(std::move(model)) {
@@ -91,6 +30,7 @@ InHandDynamics::InHandDynamics(std::shared_ptr<learn::LearnedInHandModel> model,
   for (int t = 0; t < threads; ++t) {
     workspaces_.push_back({factorized_ ? w.hand.workspace() : DenseStack(), w.external.workspace(), torch::Tensor()});
   }
+  pool_ = std::make_unique<PartPool>(threads);
 }
 
 double InHandDynamics::flopsPerStep() const {
@@ -101,19 +41,21 @@ double InHandDynamics::flopsPerStep() const {
 void InHandDynamics::rolloutPart(Workspace& w, const torch::Tensor& start_n, const torch::Tensor& actions,
                                  torch::Tensor traj) {
   const int64_t n = actions.size(0), h = actions.size(1), hd = learn::kInHandHandDim;
-  if (!w.state_n.defined() || w.state_n.size(0) != n) w.state_n = torch::empty({n, kInHandStateDim});
-  w.state_n.copy_(start_n.expand({n, kInHandStateDim}));
+  if (!w.state_n.defined() || w.state_n.size(0) < n) w.state_n = torch::empty({n, kInHandStateDim});
+  const torch::Tensor state = w.state_n.narrow(0, 0, n);  // grown, never shrunk: no allocation per call
+  state.copy_(start_n.expand({n, kInHandStateDim}));
   for (int64_t t = 0; t < h; ++t) {
     const torch::Tensor a = actions.select(1, t);
     const torch::Tensor* out;
     if (factorized_) {
-      const torch::Tensor& hand_next = w.hand.run({w.state_n.slice(1, 0, hd), a});
-      out = &w.external.run({hand_next, w.state_n.slice(1, hd)});
+      const torch::Tensor& hand_next = w.hand.run({state.slice(1, 0, hd), a});
+      out = &w.external.run({hand_next, state.slice(1, hd)});
     } else {
-      out = &w.external.run({w.state_n, a});
+      out = &w.external.run({state, a});
     }
-    w.state_n.copy_(*out);
-    traj.select(1, t).copy_(*out * std_ + mean_);
+    state.copy_(*out);
+    torch::Tensor step = traj.select(1, t);
+    torch::addcmul_out(step, mean_, *out, std_);  // denormalised: out * std + mean
   }
 }
 
@@ -122,30 +64,11 @@ void InHandDynamics::rollout(const torch::Tensor& start, const torch::Tensor& ac
   const int64_t n = actions.size(0), h = actions.size(1);
   if (!traj->defined() || traj->size(0) != n || traj->size(1) != h) *traj = torch::empty({n, h, kInHandStateDim});
   const torch::Tensor start_n = (start.reshape({1, -1}) - mean_) / std_;
-  const int64_t parts = std::min<int64_t>(static_cast<int64_t>(workspaces_.size()), n);
-  if (parts <= 1) {
-    rolloutPart(workspaces_[0], start_n, actions, *traj);
-    return;
-  }
-  std::vector<std::thread> pool;
-  std::vector<std::exception_ptr> errors(parts);
-  const int64_t chunk = (n + parts - 1) / parts;
-  for (int64_t p = 0; p < parts; ++p) {
-    const int64_t lo = p * chunk, hi = std::min(n, lo + chunk);
-    if (lo >= hi) break;
-    pool.emplace_back([&, p, lo, hi] {
-      try {
-        torch::NoGradGuard guard;  // per thread
-        rolloutPart(workspaces_[p], start_n, actions.slice(0, lo, hi), traj->slice(0, lo, hi));
-      } catch (...) {
-        errors[p] = std::current_exception();
-      }
-    });
-  }
-  for (auto& t : pool) t.join();
-  for (auto& e : errors) {
-    if (e) std::rethrow_exception(e);
-  }
+  torch::Tensor& out = *traj;
+  pool_->run(n, [&](int part, int64_t lo, int64_t hi) {
+    torch::NoGradGuard guard;  // grad mode is per thread
+    rolloutPart(workspaces_[part], start_n, actions.slice(0, lo, hi), out.slice(0, lo, hi));
+  });
 }
 
 // ---------------------------------------------------------------- cost

@@ -1,5 +1,6 @@
 #include "modex/plan/planner.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -56,6 +57,9 @@ void PlannerConfig::validate(Method method) const {
     if (!ok) throw Error("planner configuration: " + what);
   };
   require(horizon >= 1 && horizon <= 1000, "horizon must be in [1, 1000]");
+  require(threads >= 1 && threads <= maxPlannerThreads(),
+          "threads must be in [1, " + std::to_string(maxPlannerThreads()) + "] (4 x this machine's " +
+              std::to_string(hardwareThreads()) + " cores), got " + std::to_string(threads));
   if (method == Method::kModex || method == Method::kFmCem || method == Method::kSimCem) {
     require(samples >= 1, "samples must be >= 1");
     require(elites >= 1 && elites <= samples, "elites must be in [1, samples]");
@@ -76,57 +80,54 @@ torch::Tensor Dynamics::rolloutDifferentiable(const torch::Tensor&, const torch:
   throw Error("these dynamics are not differentiable (fm_bgd needs the learned forward model)");
 }
 
-LearnedDynamics::LearnedDynamics(std::shared_ptr<learn::InternalModel> model) : model_(std::move(model)) {
+LearnedDynamics::LearnedDynamics(std::shared_ptr<learn::InternalModel> model, int threads, bool fused_bias_relu)
+    : model_(std::move(model)) {
   if (model_->info().kind != learn::ModelKind::kForward) throw Error("LearnedDynamics needs a forward model");
+  if (threads < 1) throw Error("learned dynamics: threads must be >= 1");
   torch::NoGradGuard no_grad;
   auto& layers = model_->net()->layers;
-  for (size_t i = 0; i < layers->size(); ++i) {
+  for (size_t i = 0; i < layers->size(); ++i) {  // no weight gradients in fm_bgd's differentiable rollout
     auto lin = layers[i]->as<torch::nn::Linear>();
     lin->weight.set_requires_grad(false);
     lin->bias.set_requires_grad(false);
-    weights_t_.push_back(lin->weight.t().contiguous());
-    biases_.push_back(lin->bias.detach());
   }
-  const int s = stateDim();
-  w_state_ = weights_t_[0].slice(0, 0, s).contiguous();
-  w_action_ = weights_t_[0].slice(0, s).contiguous();
+  // the first layer split into its state and action parts: no concatenation per step
+  const DenseStack net(model_->net(), {stateDim(), actionDim()}, fused_bias_relu);
+  for (int t = 0; t < threads; ++t) workspaces_.push_back({net.workspace(), torch::Tensor()});
+  pool_ = std::make_unique<PartPool>(threads);
+  mean_ = torch::tensor(model_->info().state_mean);
+  std_ = torch::tensor(model_->info().state_std);
 }
 
-void LearnedDynamics::ensureBuffers(int64_t n) {
-  if (n == buffer_rows_) return;
-  buffers_.clear();
-  for (const auto& w : weights_t_) buffers_.push_back(torch::empty({n, w.size(1)}));
-  state_n_ = torch::empty({n, stateDim()});
-  buffer_rows_ = n;
-}
+double LearnedDynamics::flopsPerStep() const { return workspaces_.front().net.flopsPerRow(); }
 
-double LearnedDynamics::flopsPerStep() const {
-  double f = 0;
-  for (const auto& w : weights_t_) f += 2.0 * w.size(0) * w.size(1);
-  return f;
+void LearnedDynamics::rolloutPart(Workspace& w, const torch::Tensor& start_n, const torch::Tensor& actions,
+                                  torch::Tensor traj) {
+  const int64_t n = actions.size(0), h = actions.size(1), s = stateDim();
+  if (!w.state_n.defined() || w.state_n.size(0) < n) w.state_n = torch::empty({n, s});
+  torch::Tensor state = w.state_n.narrow(0, 0, n);
+  state.copy_(start_n.expand({n, s}));
+  for (int64_t t = 0; t < h; ++t) {
+    const torch::Tensor& out = w.net.run({state, actions.select(1, t)});
+    torch::Tensor step = traj.select(1, t);
+    torch::addcmul_out(step, mean_, out, std_);  // denormalised: out * std + mean
+    state.copy_(out);
+  }
 }
 
 void LearnedDynamics::rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* traj) {
   torch::NoGradGuard no_grad;
-  const int64_t n = actions.size(0), h = actions.size(1);
-  ensureBuffers(n);
-  const auto& info = model_->info();
-  if (!traj->defined() || traj->size(0) != n || traj->size(1) != h) *traj = torch::empty({n, h, info.state_dim});
-  state_n_.copy_(model_->normalise(start.reshape({1, -1})).expand({n, info.state_dim}));
-  const size_t layers = weights_t_.size();
-  const torch::Tensor mean = torch::tensor(info.state_mean), std_ = torch::tensor(info.state_std);
-  for (int64_t t = 0; t < h; ++t) {
-    const torch::Tensor a = actions.select(1, t);
-    torch::addmm_out(buffers_[0], biases_[0], state_n_, w_state_);
-    buffers_[0].addmm_(a, w_action_);
-    for (size_t l = 1; l < layers; ++l) {
-      buffers_[l - 1].relu_();
-      torch::addmm_out(buffers_[l], biases_[l], buffers_[l - 1], weights_t_[l]);
-    }
-    const torch::Tensor& out = buffers_[layers - 1];
-    traj->select(1, t).copy_(out * std_ + mean);
-    state_n_.copy_(out);
+  if (actions.dim() != 3 || actions.size(2) != actionDim()) {
+    throw Error("learned dynamics: actions must be [N, H, " + std::to_string(actionDim()) + "]");
   }
+  const int64_t n = actions.size(0), h = actions.size(1);
+  if (!traj->defined() || traj->size(0) != n || traj->size(1) != h) *traj = torch::empty({n, h, stateDim()});
+  const torch::Tensor start_n = model_->normalise(start.reshape({1, -1}));
+  torch::Tensor& out = *traj;
+  pool_->run(n, [&](int part, int64_t lo, int64_t hi) {
+    torch::NoGradGuard guard;  // grad mode is per thread
+    rolloutPart(workspaces_[part], start_n, actions.slice(0, lo, hi), out.slice(0, lo, hi));
+  });
 }
 
 torch::Tensor LearnedDynamics::rolloutDifferentiable(const torch::Tensor& start, const torch::Tensor& actions) {
@@ -145,7 +146,7 @@ torch::Tensor LearnedDynamics::rolloutDifferentiable(const torch::Tensor& start,
 // with that reason instead of an internal error.
 namespace {
 torch::Tensor finiteOrWorst(const torch::Tensor& costs) {
-  return torch::where(torch::isfinite(costs), costs, torch::full_like(costs, INFINITY));
+  return torch::nan_to_num(costs, INFINITY, INFINITY, INFINITY);  // NaN, +inf and -inf all rank last
 }
 void requireSomeFiniteCost(double best, const char* optimiser) {
   if (!std::isfinite(best)) {
@@ -160,9 +161,20 @@ void requireSomeFiniteCost(double best, const char* optimiser) {
 ReachCost::ReachCost(torch::Tensor target, double gamma) : target_(std::move(target)), gamma_(gamma) {}
 
 torch::Tensor ReachCost::evaluate(const torch::Tensor& traj, const torch::Tensor&) {
-  const int64_t h = traj.size(1);
-  const torch::Tensor w = torch::pow(torch::full({h}, gamma_), torch::arange(h, torch::kFloat32));
-  return ((traj - target_.reshape({1, 1, -1})).norm(2, -1) * w).sum(1);
+  const int64_t n = traj.size(0), h = traj.size(1);
+  if (!weights_.defined() || weights_.size(0) != h) {
+    weights_ = torch::pow(torch::full({h}, gamma_), torch::arange(h, torch::kFloat32));
+  }
+  if (traj.requires_grad() && torch::GradMode::is_enabled()) {  // fm_bgd differentiates through it
+    return ((traj - target_.reshape({1, 1, -1})).norm(2, -1) * weights_).sum(1);
+  }
+  if (!diff_.defined() || !diff_.sizes().equals(traj.sizes())) {  // CEM's iterations reuse these
+    diff_ = torch::empty(traj.sizes());
+    dist_ = torch::empty({n, h});
+  }
+  torch::sub_out(diff_, traj, target_.reshape({1, 1, -1}));
+  torch::norm_out(dist_, diff_, 2, std::vector<int64_t>{-1});
+  return dist_.mul_(weights_).sum(1);
 }
 
 double meanFingertipDistance(const torch::Tensor& state, const torch::Tensor& target) {
@@ -180,6 +192,10 @@ double msSince(std::chrono::steady_clock::time_point t0) {
 }
 }  // namespace
 
+namespace {
+const std::vector<int64_t> kSampleDim{0};
+}  // namespace
+
 CemOptimizer::CemOptimizer(PlannerConfig config)
     : cfg_(config), gen_(at::make_generator<at::CPUGeneratorImpl>(config.seed)) {}
 
@@ -192,39 +208,55 @@ PlanResult CemOptimizer::plan(const torch::Tensor& start, Dynamics& dyn, Cost& c
     mean = prior->mean.clone();
     var = prior->variance.clone();
   } else if (cfg_.warm_start && mean_.defined() && mean_.size(0) == h && mean_.size(1) == a) {
-    mean = mean_;
-    var = var_;
+    mean = mean_.clone();  // updated in place below; the memory changes only when a plan is made
+    var = var_.clone();
   } else {
     mean = torch::zeros({h, a});
     var = torch::full({h, a}, cfg_.initial_variance);
   }
+  const int64_t k = cfg_.elites;
   if (!noise_.defined() || noise_.size(0) != n || noise_.size(1) != h || noise_.size(2) != a) {
     noise_ = torch::empty({n, h, a});
     samples_ = torch::empty({n, h, a});
+    bound_ = torch::empty({h, a});
+    elites_ = torch::empty({k, h, a});
+    elite_mean_ = torch::empty({h, a});
+    elite_var_ = torch::empty({h, a});
+    top_costs_ = torch::empty({k});
+    top_index_ = torch::empty({k}, torch::kLong);
   }
+  mean = mean.contiguous();
+  var = var.contiguous();
   PlanResult r;
   torch::Tensor best_actions;
   double best_cost = INFINITY;
   for (int it = 0; it < cfg_.iterations; ++it) {
-    // keep the samples' spread inside the action bounds
-    const torch::Tensor bounded = torch::minimum(torch::minimum((mean + 1).pow(2), (1 - mean).pow(2)), var);
+    // keep the samples' spread inside the action bounds: std = sqrt(min((1 - |mean|)^2, var))
+    torch::abs_out(bound_, mean);
+    bound_.neg_().add_(1).pow_(2);
+    torch::minimum_out(bound_, bound_, var);
+    bound_.sqrt_();
     noise_.normal_(0.0, 1.0, gen_);
-    torch::addcmul_out(samples_, mean, noise_, bounded.sqrt());
+    torch::addcmul_out(samples_, mean, noise_, bound_);
     samples_.clamp_(-1.0, 1.0);
     dyn.rollout(start, samples_, &trajectory_);
-    const torch::Tensor costs = finiteOrWorst(cost.evaluate(trajectory_, samples_));
-    const auto top = costs.topk(cfg_.elites, 0, /*largest=*/false, /*sorted=*/true);
-    const torch::Tensor elites = samples_.index_select(0, std::get<1>(top));
-    const double c0 = std::get<0>(top)[0].item<double>();
+    const torch::Tensor costs = finiteOrWorst(cost.evaluate(trajectory_, samples_)).to(torch::kFloat32);
+    torch::topk_out(top_costs_, top_index_, costs, k, 0, /*largest=*/false, /*sorted=*/true);
+    torch::index_select_out(elites_, samples_, 0, top_index_);
+    const double c0 = top_costs_.data_ptr<float>()[0];
     if (c0 < best_cost) {
       best_cost = c0;
-      best_actions = elites[0].clone();
+      best_actions = elites_[0].clone();
     }
-    mean = cfg_.beta * mean + (1 - cfg_.beta) * elites.mean(0);
-    var = cfg_.beta * var + (1 - cfg_.beta) * elites.var(0, /*unbiased=*/false);
+    // new = beta * old + (1 - beta) * elites, in place
+    torch::mean_out(elite_mean_, elites_, kSampleDim);
+    torch::var_out(elite_var_, elites_, kSampleDim, /*unbiased=*/false);
+    mean.mul_(cfg_.beta).add_(elite_mean_.mul_(1 - cfg_.beta));
+    var.mul_(cfg_.beta).add_(elite_var_.mul_(1 - cfg_.beta));
     r.samples_used += n;
     r.iterations = it + 1;
-    if (var.max().item<double>() < cfg_.epsilon) break;
+    const float* v = var.data_ptr<float>();
+    if (*std::max_element(v, v + var.numel()) < cfg_.epsilon) break;
   }
   requireSomeFiniteCost(best_cost, "CEM");
   // the final mean, unless a sample was predicted to do better

@@ -38,7 +38,7 @@ ReachPlanner::ReachPlanner(const HandDescription& hand, Setting setting, Method 
   config_.validate(method);
   if (method == Method::kSimCem) {
     if (!models.simulator) throw Error("sim_cem needs the hand's simulator");
-    auto sim = std::make_unique<SimDynamics>(models.simulator, setting);
+    auto sim = std::make_unique<SimDynamics>(models.simulator, setting, config_.threads);
     sim_ = sim.get();
     dynamics_ = std::move(sim);
   } else {
@@ -48,7 +48,7 @@ ReachPlanner::ReachPlanner(const HandDescription& hand, Setting setting, Method 
       throw Error("the forward model was trained on " + settingName(models.forward->info().setting) +
                   " data; this planner runs the " + settingName(setting) + " setting");
     }
-    dynamics_ = std::make_unique<LearnedDynamics>(models.forward);
+    dynamics_ = std::make_unique<LearnedDynamics>(models.forward, config_.threads);
   }
   if (method == Method::kModex) {
     if (!models.inverse) throw Error("modex needs an inverse model (bidirectional planning)");

@@ -19,6 +19,7 @@
 #include "cli_args.h"
 #include "modex/core/explore.h"
 #include "modex/learn/trainer.h"
+#include "modex/plan/parallel.h"
 #include "modex/plan/reach_eval.h"
 
 namespace fs = std::filesystem;
@@ -28,6 +29,14 @@ namespace modex::cli {
 learn::TrainConfig trainConfigFrom(const Args& args, Setting setting);
 
 namespace {
+// The planner's threads in each child: by default the cores shared among the --jobs
+// children, so that they do not oversubscribe the machine.
+int plannerThreads(const Args& args) {
+  const int jobs = static_cast<int>(args.number("jobs", 2));
+  return plan::checkedThreads(args.number("threads", std::max(1, plan::hardwareThreads() / std::max(1, jobs))),
+                              "--threads");
+}
+
 
 // A model kept from an earlier run is reused only if it says it was trained for this
 // group: on this version of the hand's MJCF (checkFor compares the CRC it records; a
@@ -171,8 +180,10 @@ int runGroup(const Args& args, const std::string& hand_name, Setting setting, co
     eval.max_steps = qs ? 1 : static_cast<int>(args.number("max-steps-seq", 30));
     eval.seed = 0;
     const auto t0 = std::chrono::steady_clock::now();
+    plan::PlannerConfig cfg = plan::PlannerConfig::defaults(setting, hand_name);
+    cfg.threads = plannerThreads(args);
     const plan::ReachSummary s = plan::evaluateReach(
-        hand, setting, method, plan::PlannerConfig::defaults(setting, hand_name), models, targets, eval,
+        hand, setting, method, cfg, models, targets, eval,
         [&](int d, int n) {
           if (d % std::max(1, n / 5) == 0) {
             const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -271,6 +282,8 @@ int evalAblation(const Args& args) {
   const Setting setting = parseSetting(args.get("setting", "quasi_static"));
   const auto methods = splitList(args.get("methods", "modex,fm_cem,sim_cem"));
   for (const auto& m : methods) plan::parseMethod(m);
+  const int threads = plan::checkedThreads(args.number("threads", plan::hardwareThreads()), "--threads");
+  plan::pinMathThreads(1);  // the planner's threads each run one GEMM stream
   const HandDescription hand = loadHand(hand_name);
   const std::string tag = hand_name + "_" + settingName(setting);
   plan::ModelSet models;
@@ -298,6 +311,7 @@ int evalAblation(const Args& args) {
     cfg.iterations = iterations;
     cfg.elites = std::min(cfg.elites, samples);
     cfg.epsilon = 0;
+    cfg.threads = threads;
     plan::ReachEvalConfig eval;
     eval.episodes = m == "sim_cem" ? std::min(episodes, 10) : episodes;
     eval.max_steps = qs ? 1 : static_cast<int>(args.number("max-steps-seq", 30));
@@ -331,6 +345,9 @@ int evalReach(const Args& args, char** argv) {
   for (const auto& s : settings) parseSetting(s);
   for (const auto& m : splitList(args.get("methods", "fm_rs,fm_bgd,fm_cem,modex,sim_cem"))) plan::parseMethod(m);
   if (args.number("episodes", 100) < 1) throw Error("--episodes must be >= 1");
+  if (args.number("jobs", 2) < 1) throw Error("--jobs must be >= 1");
+  const int threads = plannerThreads(args);  // bad input fails before any work
+  plan::pinMathThreads(1);  // the planner's threads each run one GEMM stream
 
   if (args.options.count("group")) {  // a child: one group
     const auto g = splitList(args.get("group", ""));
@@ -345,6 +362,10 @@ int evalReach(const Args& args, char** argv) {
   }
   std::vector<std::string> items;
   for (const auto& [h, s] : groups) items.push_back(h + "," + s);
+  if (threads * std::min<int>(jobs, static_cast<int>(items.size())) > plan::hardwareThreads()) {
+    std::printf("eval reach: warning: %d jobs x %d planner threads > %d cores: the planners will share cores\n",
+                jobs, threads, plan::hardwareThreads());
+  }
   const int failures = runAsChildren(argv, "group", items, jobs);
   writeReport(out);
   const double minutes = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 60;

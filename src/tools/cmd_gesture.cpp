@@ -9,6 +9,7 @@
 #include "modex/gesture/gesture_planner.h"
 #include "modex/gesture/llm_client.h"
 #include "modex/learn/trainer.h"
+#include "modex/plan/parallel.h"
 
 namespace modex::cli {
 
@@ -77,6 +78,7 @@ int gestureCommand(const Args& args) {
     }
   }
 
+  const int threads = plan::checkedThreads(args.number("threads", plan::hardwareThreads()), "--threads");
   const auto sim = SimModel::load(hand);
   TransitionSet data;
   if (!args.options.count("forward")) {
@@ -98,6 +100,8 @@ int gestureCommand(const Args& args) {
   cfg.return_to_best = args.get("return-to-best", "true") == "true";
   cfg.planner.iterations = static_cast<int>(args.number("iterations", cfg.planner.iterations));
   cfg.planner.samples = static_cast<int>(args.number("samples", cfg.planner.samples));
+  cfg.planner.threads = threads;
+  plan::pinMathThreads(1);  // the planner's threads each run one GEMM stream
   gesture::GesturePlanner planner(hand, models, cfg);
 
   // an LLM's function (or one saved from it) compiles and runs only in the sandbox

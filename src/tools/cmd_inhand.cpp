@@ -222,34 +222,13 @@ int evalInHand(const Args& args, char** argv) {
   return failures ? 1 : 0;
 }
 
-namespace {
-// The machine's sgemm rate at the in-hand model's largest layer (samples x 512 x 512),
-// `threads` independent GEMM streams at once (as the planner's threads run): GFLOP/s in all.
-double sgemmRate(int64_t rows, int64_t k, int64_t n, int threads) {
-  std::vector<double> rates;
-  for (int rep = 0; rep < 5; ++rep) {
-    const auto t0 = std::chrono::steady_clock::now();
-    std::vector<std::thread> pool;
-    for (int t = 0; t < threads; ++t) {
-      pool.emplace_back([&] {
-        const torch::Tensor a = torch::randn({rows / threads, k}), b = torch::randn({k, n});
-        torch::Tensor c = torch::empty({rows / threads, n});
-        for (int i = 0; i < 40; ++i) torch::mm_out(c, a, b);
-      });
-    }
-    for (auto& t : pool) t.join();
-    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    rates.push_back(40.0 * 2.0 * static_cast<double>(rows / threads * threads) * k * n / sec / 1e9);
-  }
-  return medianOf(rates);
-}
-}  // namespace
+double sgemmRate(int64_t rows, int64_t k, int64_t n, int streams);  // cmd_plan.cpp
 
 // One in-hand MPC step (CEM through the learned model), random weights: as fast as trained ones.
 int benchInHandPlan(const Args& args, double) {
   const std::string task = args.get("task", "reorient8");
   inhandTable().task(task);
-  const int threads = static_cast<int>(args.number("threads", 1));
+  const int threads = plan::checkedThreads(args.number("threads", 1), "--threads");
   const int repeats = static_cast<int>(args.number("repeats", 7));
   std::vector<std::string> methods = splitList(args.get("method", "ours,pddm"));
   InHandEnv env(task);

@@ -4,11 +4,13 @@
 #include <cmath>
 #include <cstdio>
 #include <sstream>
+#include <thread>
 
 #include "cli_args.h"
 #include "modex/core/explore.h"
 #include "modex/gesture/gesture_planner.h"
 #include "modex/learn/trainer.h"
+#include "modex/plan/parallel.h"
 #include "modex/plan/reach_eval.h"
 
 namespace modex::cli {
@@ -79,8 +81,56 @@ double sgemmGflops() {
   return medianOf(rates);
 }
 
+// The machine's sgemm rate for a rows x k x n product cut into `streams` row blocks,
+// each multiplied on its own thread at once (as the planner's threads run): GFLOP/s in all.
+double sgemmRate(int64_t rows, int64_t k, int64_t n, int streams) {
+  std::vector<torch::Tensor> a, c;
+  const torch::Tensor b = torch::randn({k, n});
+  for (int t = 0; t < streams; ++t) {
+    a.push_back(torch::randn({rows / streams, k}));
+    c.push_back(torch::empty({rows / streams, n}));
+  }
+  std::vector<double> rates;
+  for (int rep = 0; rep < 5; ++rep) {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<std::thread> pool;
+    for (int t = 0; t < streams; ++t) {
+      pool.emplace_back([&, t] {
+        for (int i = 0; i < 40; ++i) torch::mm_out(c[t], a[t], b);
+      });
+    }
+    for (auto& t : pool) t.join();
+    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    rates.push_back(40.0 * 2.0 * static_cast<double>(rows / streams * streams) * k * n / sec / 1e9);
+  }
+  return medianOf(rates);
+}
+
+namespace {
+// Median ms of CEM steps through `dyn`, from random starts and targets (seeded: the same for every call).
+double cemStepMs(plan::Dynamics& dyn, const plan::PlannerConfig& cfg, int steps, int state_dim) {
+  plan::CemOptimizer cem(cfg);
+  torch::manual_seed(7);
+  std::vector<double> ms;
+  for (int r = 0; r < steps + 1; ++r) {
+    const torch::Tensor s = torch::rand({state_dim}) * 0.04f + 0.03f;
+    plan::ReachCost cost(torch::rand({state_dim}) * 0.04f + 0.03f);
+    const double t = cem.plan(s, dyn, cost, nullptr).compute_ms;
+    if (r > 0) ms.push_back(t);  // one warm-up
+  }
+  return medianOf(ms);
+}
+}  // namespace
+
 int benchPlan(const Args& args) {
-  torch::set_num_threads(1);
+  // the planner's threads each run one GEMM stream; --blas-threads gives OpenBLAS (and torch)
+  // more threads instead, to compare the two ways of using the cores
+  const int threads = plan::checkedThreads(args.number("threads", 1), "--threads");
+  const int blas_threads = plan::checkedThreads(args.number("blas-threads", 1), "--blas-threads");
+  plan::pinMathThreads(blas_threads);
+  std::printf("bench sgemm gflops=%.1f shape=600x256x256 streams=1 %s\n", sgemmGflops(),
+              plan::mathThreadsDescription().c_str());
+  if (args.options.count("task")) return benchInHandPlan(args, 0);
   std::vector<std::string> hands = splitList(args.get("hand", "myohand"));
   if (hands.size() == 1 && hands[0] == "all") hands = {"robotiq", "allegro", "shadow", "myohand", "xhand"};
   std::vector<std::string> settings = splitList(args.get("setting", "sequential"));
@@ -88,11 +138,9 @@ int benchPlan(const Args& args) {
   std::vector<std::string> methods = splitList(args.get("method", "modex"));
   if (methods.size() == 1 && methods[0] == "all") methods = plan::methodNames();
   const int repeats = static_cast<int>(args.number("repeats", 15));
+  if (repeats < 1) throw Error("--repeats must be >= 1");
   const bool naive = args.get("naive", "true") != "false";
-  const double sgemm = sgemmGflops();
-  std::printf("bench sgemm gflops=%.1f shape=600x256x256 threads=1 openblas_threads=%s\n", sgemm,
-              std::getenv("OPENBLAS_NUM_THREADS") ? std::getenv("OPENBLAS_NUM_THREADS") : "default");
-  if (args.options.count("task")) return benchInHandPlan(args, sgemm);
+  const bool ablate = args.get("ablate", "false") == "true";
   for (const auto& hand_name : hands) {
     const HandDescription hand = loadHand(hand_name);
     for (const auto& setting_name : settings) {
@@ -107,6 +155,7 @@ int benchPlan(const Args& args) {
         const plan::Method method = plan::parseMethod(method_name);
         plan::PlannerConfig cfg = plan::PlannerConfig::defaults(setting, hand.name);
         cfg.epsilon = 0;  // time the full budget
+        cfg.threads = threads;
         plan::ReachPlanner planner(hand, setting, method, cfg, models);
         const plan::LearnedDynamics flops_model(models.forward);
         std::vector<double> ms;
@@ -122,19 +171,35 @@ int benchPlan(const Args& args) {
         double flops = flops_model.flopsPerStep() * static_cast<double>(samples) * cfg.horizon;
         if (method == plan::Method::kFmBgd) flops *= 3;  // forward and backward passes
         if (method == plan::Method::kSimCem) flops = 0;  // no network
-        std::printf("bench plan hand=%s setting=%s method=%s ms_per_step=%.2f gflops=%.1f samples=%ld horizon=%d",
-                    hand.name.c_str(), setting_name.c_str(), method_name.c_str(), step_ms, flops / step_ms / 1e6,
-                    samples, cfg.horizon);
-        if (naive && (method == plan::Method::kModex || method == plan::Method::kFmCem)) {
+        const double gflops = flops / step_ms / 1e6;
+        // the same run, right after: the widest layer at this batch, as the planner's threads split it
+        const double sgemm = sgemmRate(cfg.samples, hidden.front(), hidden.front(), threads);
+        std::printf("bench plan hand=%s setting=%s method=%s threads=%d blas_threads=%d ms_per_step=%.2f "
+                    "gflop_per_step=%.2f gflops=%.1f sgemm_gflops=%.1f sgemm_fraction=%.0f%% samples=%ld horizon=%d",
+                    hand.name.c_str(), setting_name.c_str(), method_name.c_str(), threads, blas_threads, step_ms,
+                    flops / 1e9, gflops, sgemm, 100 * gflops / sgemm, samples, cfg.horizon);
+        const bool cem = method == plan::Method::kModex || method == plan::Method::kFmCem;
+        if (naive && cem) {
           NaiveDynamics slow(models.forward);
-          plan::CemOptimizer cem(cfg);
+          plan::CemOptimizer slow_cem(cfg);
           std::vector<double> slow_ms;
           for (int r = 0; r < std::max(3, repeats / 3); ++r) {
             const torch::Tensor s = torch::rand({hand.state_dim}) * 0.04f + 0.03f;
             plan::ReachCost cost(torch::rand({hand.state_dim}) * 0.04f + 0.03f);
-            slow_ms.push_back(cem.plan(s, slow, cost, nullptr).compute_ms);
+            slow_ms.push_back(slow_cem.plan(s, slow, cost, nullptr).compute_ms);
           }
           std::printf(" naive_ms_per_step=%.2f speedup=%.2f", medianOf(slow_ms), medianOf(slow_ms) / step_ms);
+        }
+        if (ablate && cem) {
+          // fused bias+ReLU against addmm's bias and a separate ReLU: the same CEM steps, alternated
+          plan::LearnedDynamics fused(models.forward, threads, true), unfused(models.forward, threads, false);
+          std::vector<double> f_ms, u_ms;
+          for (int r = 0; r < 5; ++r) {
+            f_ms.push_back(cemStepMs(fused, cfg, std::max(3, repeats / 3), hand.state_dim));
+            u_ms.push_back(cemStepMs(unfused, cfg, std::max(3, repeats / 3), hand.state_dim));
+          }
+          std::printf(" fused_ms_per_step=%.2f unfused_ms_per_step=%.2f fused_speedup=%.3f", medianOf(f_ms),
+                      medianOf(u_ms), medianOf(u_ms) / medianOf(f_ms));
         }
         std::printf("\n");
         std::fflush(stdout);
@@ -206,6 +271,7 @@ int reach(const Args& args) {
   const Setting setting = parseSetting(args.get("setting", "quasi_static"));
   const std::vector<std::string> methods = splitList(args.get("method", "modex,fm_cem"));
   const int transitions = static_cast<int>(args.number("transitions", 5000));
+  const int threads = plan::checkedThreads(args.number("threads", plan::hardwareThreads()), "--threads");
   plan::ReachEvalConfig eval;
   eval.episodes = static_cast<int>(args.number("episodes", 20));
   eval.max_steps = static_cast<int>(args.number("max-steps", 0));
@@ -247,9 +313,11 @@ int reach(const Args& args) {
     models.inverse = trainKind(learn::ModelKind::kInverse);
   }
   const auto targets = plan::drawTargets(held_out, eval.episodes, 3);
+  plan::pinMathThreads(1);  // the planner's threads each run one GEMM stream
   for (const auto& name : methods) {
     const plan::Method method = plan::parseMethod(name);
-    const plan::PlannerConfig cfg = plan::PlannerConfig::defaults(setting, hand.name);
+    plan::PlannerConfig cfg = plan::PlannerConfig::defaults(setting, hand.name);
+    cfg.threads = threads;
     const plan::ReachSummary s = plan::evaluateReach(hand, setting, method, cfg, models, targets, eval);
     std::printf("reach hand=%s setting=%s method=%s episodes=%d success_rate=%.0f%% reach_error_cm=%.2f "
                 "authors_error_cm=%.2f planning_samples=%ld ms_per_step=%.1f train_transitions=%zu\n",

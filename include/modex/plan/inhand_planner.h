@@ -10,31 +10,8 @@
 
 namespace modex::plan {
 
-// A stack of Linear(+ReLU) layers evaluated into preallocated buffers; the
-// first layer's input may come in parts (no concatenation per step).
-class DenseStack {
- public:
-  DenseStack() = default;
-  // From a trained Mlp; `input_split` cuts the first layer's inputs into parts of these widths.
-  DenseStack(learn::Mlp& net, const std::vector<int64_t>& input_split);
-  // Folds an affine map of the input part `part` (x -> x * scale + shift) into the first layer.
-  void foldInputAffine(size_t part, const torch::Tensor& scale, const torch::Tensor& shift);
-  // Folds an affine map of the output (y -> y * scale + shift) into the last layer.
-  void foldOutputAffine(const torch::Tensor& scale, const torch::Tensor& shift);
-  // inputs: one [N, width] tensor per part -> the output buffer [N, outputs] (valid until the next call)
-  const torch::Tensor& run(const std::vector<torch::Tensor>& inputs);
-  double flopsPerRow() const;
-  int64_t outputs() const { return biases_.back().size(0); }
-  // The same weights (shared, read-only) with buffers of its own: one per thread.
-  DenseStack workspace() const;
-
- private:
-  std::vector<torch::Tensor> first_parts_;  // [width_p, hidden_0], transposed weights
-  std::vector<torch::Tensor> weights_t_, biases_;
-  std::vector<torch::Tensor> buffers_;
-  int64_t rows_ = 0;
-};
-
+// DenseStack (the layers as preallocated GEMMs) and PartPool (the batch split
+// across threads) are shared with the reach planner: dense_stack.h, parallel.h.
 class InHandDynamics : public Dynamics {
  public:
   // threads > 1 splits the sample batch into that many parts, each rolled out on
@@ -56,6 +33,7 @@ class InHandDynamics : public Dynamics {
   std::shared_ptr<learn::LearnedInHandModel> model_;
   bool factorized_ = false;
   std::vector<Workspace> workspaces_;  // one per thread
+  std::unique_ptr<PartPool> pool_;
   torch::Tensor mean_, std_;
 };
 

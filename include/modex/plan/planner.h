@@ -13,6 +13,7 @@
 
 #include "modex/core/hand_description.h"
 #include "modex/learn/internal_model.h"
+#include "modex/plan/dense_stack.h"
 
 namespace modex::plan {
 
@@ -35,24 +36,31 @@ class Dynamics {
 };
 
 // The learned forward model, rolled out in normalised space with
-// preallocated buffers and no autograd.
+// preallocated buffers and no autograd. threads > 1 cuts the sample batch into
+// that many parts, each rolled out on its own thread with its own buffers and one
+// GEMM stream (pin torch and OpenBLAS to one thread then: pinMathThreads(1)).
+// The trajectories are the same at any thread count, to float rounding.
 class LearnedDynamics : public Dynamics {
  public:
-  explicit LearnedDynamics(std::shared_ptr<learn::InternalModel> forward_model);
+  explicit LearnedDynamics(std::shared_ptr<learn::InternalModel> forward_model, int threads = 1,
+                           bool fused_bias_relu = true);
   int stateDim() const override { return model_->info().state_dim; }
   int actionDim() const override { return model_->info().action_dim; }
   void rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* trajectory) override;
   torch::Tensor rolloutDifferentiable(const torch::Tensor& start, const torch::Tensor& actions) override;
   double flopsPerStep() const;  // multiply-adds x 2 for one sample and one step
+  int threads() const { return pool_->threads(); }
 
  private:
-  void ensureBuffers(int64_t n);
+  struct Workspace {
+    DenseStack net;
+    torch::Tensor state_n;  // [rows, S], grown as needed
+  };
+  void rolloutPart(Workspace& w, const torch::Tensor& start_n, const torch::Tensor& actions, torch::Tensor traj);
   std::shared_ptr<learn::InternalModel> model_;
-  std::vector<torch::Tensor> weights_t_, biases_;  // weights transposed, [in, out]
-  torch::Tensor w_state_, w_action_;              // the first layer, split: no concatenation
-  std::vector<torch::Tensor> buffers_;
-  torch::Tensor state_n_;
-  int64_t buffer_rows_ = 0;
+  std::vector<Workspace> workspaces_;  // one per thread
+  std::unique_ptr<PartPool> pool_;
+  torch::Tensor mean_, std_;
 };
 
 // ---------------------------------------------------------------- costs
@@ -73,6 +81,7 @@ class ReachCost : public Cost {
  private:
   torch::Tensor target_;
   double gamma_;
+  torch::Tensor diff_, dist_, weights_;  // kept between calls of the same batch size
 };
 
 // ---------------------------------------------------------------- optimisers
@@ -95,6 +104,10 @@ struct PlannerConfig {
   int bgd_steps = 100;
   double bgd_learning_rate = 1e-2;
   std::uint64_t seed = 0;
+  // Threads for the rollouts of the learned model (and sim_cem's simulators): the
+  // sample batch is split across them, one GEMM stream each. Plans are the same at
+  // any count (to float rounding). The CLI and planner_node default to all cores.
+  int threads = 1;
 
   // The paper's Table 2 for a setting, and the authors' per-hand fallback variance.
   static PlannerConfig defaults(Setting setting, const std::string& hand = "");
@@ -136,7 +149,8 @@ class CemOptimizer : public Optimizer {
   PlannerConfig cfg_;
   torch::Generator gen_;
   torch::Tensor mean_, var_;  // warm start
-  torch::Tensor samples_, trajectory_, noise_;
+  // preallocated for the iterations: no allocation of the sample batch's size in the loop
+  torch::Tensor samples_, trajectory_, noise_, bound_, elites_, elite_mean_, elite_var_, top_costs_, top_index_;
 };
 
 class RandomShooting : public Optimizer {

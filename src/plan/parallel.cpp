@@ -1,0 +1,135 @@
+#include "modex/plan/parallel.h"
+
+#include <ATen/Parallel.h>
+#include <dlfcn.h>
+
+#include <cmath>
+#include <sstream>
+
+#include "modex/core/error.h"
+
+namespace modex::plan {
+
+int hardwareThreads() {
+  const unsigned n = std::thread::hardware_concurrency();
+  return n == 0 ? 1 : static_cast<int>(n);
+}
+
+int maxPlannerThreads() { return 4 * hardwareThreads(); }
+
+int checkedThreads(double threads, const std::string& what) {
+  const int limit = maxPlannerThreads();
+  if (!std::isfinite(threads) || threads != std::floor(threads) || threads < 1 || threads > limit) {
+    std::ostringstream shown;
+    shown << threads;
+    throw Error(what + " must be a whole number in [1, " + std::to_string(limit) + "] (4 x this machine's " +
+                std::to_string(hardwareThreads()) + " cores), got " + shown.str());
+  }
+  return static_cast<int>(threads);
+}
+
+namespace {
+// Looked up at run time: libtorch may be linked to another BLAS, and then there is nothing to set.
+using SetThreads = void (*)(int);
+using GetThreads = int (*)();
+SetThreads openblasSet() { return reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads")); }
+GetThreads openblasGet() { return reinterpret_cast<GetThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads")); }
+}  // namespace
+
+void pinMathThreads(int n) {
+  if (n < 1) throw Error("math library threads must be >= 1");
+  at::set_num_threads(n);
+  if (SetThreads set = openblasSet()) set(n);
+}
+
+int blasThreads() {
+  GetThreads get = openblasGet();
+  return get ? get() : -1;
+}
+
+std::string mathThreadsDescription() {
+  const int b = blasThreads();
+  return "torch_threads=" + std::to_string(at::get_num_threads()) +
+         " openblas_threads=" + (b < 0 ? std::string("n/a") : std::to_string(b));
+}
+
+// ---------------------------------------------------------------- pool
+PartPool::PartPool(int threads) {
+  if (threads < 1) throw Error("planner threads must be >= 1");
+  errors_.resize(threads);
+  for (int i = 1; i < threads; ++i) workers_.emplace_back(&PartPool::work, this, i);
+}
+
+PartPool::~PartPool() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  wake_.notify_all();
+  for (auto& t : workers_) t.join();
+}
+
+namespace {
+int64_t partBegin(int64_t n, int parts, int p) { return n * p / parts; }
+}  // namespace
+
+void PartPool::work(int index) {
+  std::uint64_t seen = 0;
+  for (;;) {
+    const std::function<void(int, int64_t, int64_t)>* job;
+    int64_t n;
+    int parts;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      wake_.wait(lock, [&] { return stop_ || generation_ != seen; });
+      if (stop_) return;
+      seen = generation_;
+      job = job_;
+      n = n_;
+      parts = parts_;
+    }
+    if (index >= parts) continue;  // a small batch: fewer parts than threads
+    try {
+      (*job)(index, partBegin(n, parts, index), partBegin(n, parts, index + 1));
+    } catch (...) {
+      errors_[index] = std::current_exception();
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (--pending_ == 0) done_.notify_one();
+    }
+  }
+}
+
+void PartPool::run(int64_t n, const std::function<void(int, int64_t, int64_t)>& fn) {
+  const int parts = static_cast<int>(std::min<int64_t>(threads(), n));
+  if (parts <= 1) {
+    if (n > 0) fn(0, 0, n);
+    return;
+  }
+  for (auto& e : errors_) e = nullptr;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    job_ = &fn;
+    n_ = n;
+    parts_ = parts;
+    pending_ = parts - 1;
+    ++generation_;
+  }
+  wake_.notify_all();
+  try {
+    fn(0, 0, partBegin(n, parts, 1));
+  } catch (...) {
+    errors_[0] = std::current_exception();
+  }
+  {
+    std::unique_lock<std::mutex> lock(mutex_);
+    done_.wait(lock, [&] { return pending_ == 0; });
+    job_ = nullptr;
+  }
+  for (auto& e : errors_) {
+    if (e) std::rethrow_exception(e);
+  }
+}
+
+}  // namespace modex::plan
