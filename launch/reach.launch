@@ -12,6 +12,8 @@
   <arg name="inverse" default=""/>
   <arg name="mode" default="lockstep"/>
   <arg name="rviz" default="false"/>
+  <!-- the planner's threads (the sample batch split across them); empty: all cores -->
+  <arg name="threads" default=""/>
   <!-- an OpenAI-compatible chat-completion server; the key is read from the named environment variable -->
   <arg name="llm_url" default="https://api.openai.com/v1"/>
   <arg name="llm_model" default="gpt-4"/>
@@ -26,6 +28,7 @@
     <param name="method" value="$(arg method)"/>
     <param name="forward_model" value="$(arg forward)"/>
     <param name="inverse_model" value="$(arg inverse)"/>
+    <param name="threads" type="int" value="$(arg threads)" unless="$(eval arg('threads') == '')"/>
     <param name="llm_url" value="$(arg llm_url)"/>
     <param name="llm_model" value="$(arg llm_model)"/>
     <param name="llm_api_key_env" value="$(arg llm_api_key_env)"/>

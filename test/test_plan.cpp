@@ -240,8 +240,8 @@ TEST(LearnedDynamics, FastRolloutMatchesTheNetworkForEveryThreadCount) {
   LearnedDynamics(model, 1).rollout(start, actions, &one);
   ASSERT_TRUE(torch::allclose(one, want, 1e-4, 1e-6)) << "max diff " << (one - want).abs().max().item<double>();
   for (int threads : {1, 2, 3}) {
-    for (bool fused : {true, false}) {
-      LearnedDynamics dyn(model, threads, fused);
+    {
+      LearnedDynamics dyn(model, threads);
       EXPECT_EQ(dyn.threads(), threads);
       // a full batch, then smaller ones (fewer rows than threads too) on the same buffers
       for (int64_t n : {37, 5, 2, 1, 37}) {
@@ -249,10 +249,10 @@ TEST(LearnedDynamics, FastRolloutMatchesTheNetworkForEveryThreadCount) {
         dyn.rollout(start, actions.slice(0, 0, n), &traj);
         ASSERT_EQ(traj.sizes(), want.slice(0, 0, n).sizes());
         EXPECT_TRUE(torch::allclose(traj, one.slice(0, 0, n), 1e-4, 1e-6))
-            << threads << " threads, fused " << fused << ", " << n << " rows: max diff from one thread "
+            << threads << " threads, " << n << " rows: max diff from one thread "
             << (traj - one.slice(0, 0, n)).abs().max().item<double>();
         EXPECT_TRUE(torch::allclose(traj, want.slice(0, 0, n), 1e-4, 1e-6))
-            << threads << " threads, fused " << fused << ", " << n << " rows: max diff from the network "
+            << threads << " threads, " << n << " rows: max diff from the network "
             << (traj - want.slice(0, 0, n)).abs().max().item<double>();
       }
     }

@@ -4,8 +4,7 @@
 
 namespace modex::plan {
 
-DenseStack::DenseStack(learn::Mlp& net, const std::vector<int64_t>& split, bool fused_bias_relu)
-    : fused_(fused_bias_relu) {
+DenseStack::DenseStack(learn::Mlp& net, const std::vector<int64_t>& split) {
   torch::NoGradGuard no_grad;
   auto& layers = net->layers;
   for (size_t i = 0; i < layers->size(); ++i) {
@@ -35,22 +34,6 @@ void DenseStack::foldOutputAffine(const torch::Tensor& scale, const torch::Tenso
   }
 }
 
-namespace {
-// y = max(y + b, 0) in one pass over a contiguous [rows, cols] buffer.
-void addBiasRelu(torch::Tensor& y, const torch::Tensor& bias) {
-  const int64_t rows = y.size(0), cols = y.size(1);
-  float* __restrict out = y.data_ptr<float>();
-  const float* __restrict b = bias.data_ptr<float>();
-  for (int64_t i = 0; i < rows; ++i) {
-    float* __restrict row = out + i * cols;
-    for (int64_t j = 0; j < cols; ++j) {
-      const float v = row[j] + b[j];
-      row[j] = v > 0.f ? v : 0.f;
-    }
-  }
-}
-}  // namespace
-
 const torch::Tensor& DenseStack::run(const std::vector<torch::Tensor>& inputs) {
   const int64_t n = inputs[0].size(0);
   if (n > capacity_) {
@@ -65,17 +48,6 @@ const torch::Tensor& DenseStack::run(const std::vector<torch::Tensor>& inputs) {
     rows_ = n;
   }
   const size_t layers = weights_t_.size();
-  if (fused_ && layers > 1) {
-    torch::mm_out(views_[0], inputs[0], first_parts_[0]);
-    for (size_t p = 1; p < inputs.size(); ++p) views_[0].addmm_(inputs[p], first_parts_[p]);
-    addBiasRelu(views_[0], biases_[0]);
-    for (size_t l = 1; l + 1 < layers; ++l) {
-      torch::mm_out(views_[l], views_[l - 1], weights_t_[l]);
-      addBiasRelu(views_[l], biases_[l]);
-    }
-    torch::addmm_out(views_[layers - 1], biases_[layers - 1], views_[layers - 2], weights_t_[layers - 1]);
-    return views_.back();
-  }
   torch::addmm_out(views_[0], biases_[0], inputs[0], first_parts_[0]);
   for (size_t p = 1; p < inputs.size(); ++p) views_[0].addmm_(inputs[p], first_parts_[p]);
   for (size_t l = 1; l < layers; ++l) {
@@ -90,7 +62,6 @@ DenseStack DenseStack::workspace() const {
   w.first_parts_ = first_parts_;
   w.weights_t_ = weights_t_;
   w.biases_ = biases_;
-  w.fused_ = fused_;
   return w;
 }
 

@@ -49,8 +49,13 @@ int blasThreads() {
 
 std::string mathThreadsDescription() {
   const int b = blasThreads();
-  return "torch_threads=" + std::to_string(at::get_num_threads()) +
-         " openblas_threads=" + (b < 0 ? std::string("n/a") : std::to_string(b));
+  std::string d = "torch_threads=" + std::to_string(at::get_num_threads()) +
+                  " openblas_threads=" + (b < 0 ? std::string("n/a") : std::to_string(b));
+  using CoreName = char* (*)();
+  if (auto core = reinterpret_cast<CoreName>(dlsym(RTLD_DEFAULT, "openblas_get_corename"))) {
+    d += std::string(" openblas_core=") + core();  // the kernel OpenBLAS picked for this CPU
+  }
+  return d;
 }
 
 // ---------------------------------------------------------------- pool

@@ -80,7 +80,7 @@ torch::Tensor Dynamics::rolloutDifferentiable(const torch::Tensor&, const torch:
   throw Error("these dynamics are not differentiable (fm_bgd needs the learned forward model)");
 }
 
-LearnedDynamics::LearnedDynamics(std::shared_ptr<learn::InternalModel> model, int threads, bool fused_bias_relu)
+LearnedDynamics::LearnedDynamics(std::shared_ptr<learn::InternalModel> model, int threads)
     : model_(std::move(model)) {
   if (model_->info().kind != learn::ModelKind::kForward) throw Error("LearnedDynamics needs a forward model");
   if (threads < 1) throw Error("learned dynamics: threads must be >= 1");
@@ -92,7 +92,7 @@ LearnedDynamics::LearnedDynamics(std::shared_ptr<learn::InternalModel> model, in
     lin->bias.set_requires_grad(false);
   }
   // the first layer split into its state and action parts: no concatenation per step
-  const DenseStack net(model_->net(), {stateDim(), actionDim()}, fused_bias_relu);
+  const DenseStack net(model_->net(), {stateDim(), actionDim()});
   for (int t = 0; t < threads; ++t) workspaces_.push_back({net.workspace(), torch::Tensor()});
   pool_ = std::make_unique<PartPool>(threads);
   mean_ = torch::tensor(model_->info().state_mean);

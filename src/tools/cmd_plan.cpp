@@ -106,22 +106,6 @@ double sgemmRate(int64_t rows, int64_t k, int64_t n, int streams) {
   return medianOf(rates);
 }
 
-namespace {
-// Median ms of CEM steps through `dyn`, from random starts and targets (seeded: the same for every call).
-double cemStepMs(plan::Dynamics& dyn, const plan::PlannerConfig& cfg, int steps, int state_dim) {
-  plan::CemOptimizer cem(cfg);
-  torch::manual_seed(7);
-  std::vector<double> ms;
-  for (int r = 0; r < steps + 1; ++r) {
-    const torch::Tensor s = torch::rand({state_dim}) * 0.04f + 0.03f;
-    plan::ReachCost cost(torch::rand({state_dim}) * 0.04f + 0.03f);
-    const double t = cem.plan(s, dyn, cost, nullptr).compute_ms;
-    if (r > 0) ms.push_back(t);  // one warm-up
-  }
-  return medianOf(ms);
-}
-}  // namespace
-
 int benchPlan(const Args& args) {
   // the planner's threads each run one GEMM stream; --blas-threads gives OpenBLAS (and torch)
   // more threads instead, to compare the two ways of using the cores
@@ -140,7 +124,6 @@ int benchPlan(const Args& args) {
   const int repeats = static_cast<int>(args.number("repeats", 15));
   if (repeats < 1) throw Error("--repeats must be >= 1");
   const bool naive = args.get("naive", "true") != "false";
-  const bool ablate = args.get("ablate", "false") == "true";
   for (const auto& hand_name : hands) {
     const HandDescription hand = loadHand(hand_name);
     for (const auto& setting_name : settings) {
@@ -189,17 +172,6 @@ int benchPlan(const Args& args) {
             slow_ms.push_back(slow_cem.plan(s, slow, cost, nullptr).compute_ms);
           }
           std::printf(" naive_ms_per_step=%.2f speedup=%.2f", medianOf(slow_ms), medianOf(slow_ms) / step_ms);
-        }
-        if (ablate && cem) {
-          // fused bias+ReLU against addmm's bias and a separate ReLU: the same CEM steps, alternated
-          plan::LearnedDynamics fused(models.forward, threads, true), unfused(models.forward, threads, false);
-          std::vector<double> f_ms, u_ms;
-          for (int r = 0; r < 5; ++r) {
-            f_ms.push_back(cemStepMs(fused, cfg, std::max(3, repeats / 3), hand.state_dim));
-            u_ms.push_back(cemStepMs(unfused, cfg, std::max(3, repeats / 3), hand.state_dim));
-          }
-          std::printf(" fused_ms_per_step=%.2f unfused_ms_per_step=%.2f fused_speedup=%.3f", medianOf(f_ms),
-                      medianOf(u_ms), medianOf(u_ms) / medianOf(f_ms));
         }
         std::printf("\n");
         std::fflush(stdout);

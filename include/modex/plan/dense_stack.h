@@ -16,9 +16,10 @@ class DenseStack {
  public:
   DenseStack() = default;
   // From a trained Mlp; `input_split` cuts the first layer's inputs into parts of these widths.
-  // fused_bias_relu: each hidden layer is a plain GEMM and one pass adding the bias and
-  // applying the ReLU, instead of addmm's bias copy and a separate ReLU pass.
-  DenseStack(learn::Mlp& net, const std::vector<int64_t>& input_split, bool fused_bias_relu = true);
+  // Each layer is one addmm into its buffer (the bias copied in, then the GEMM with beta 1)
+  // and an in-place ReLU. (A plain GEMM and one fused bias+ReLU pass measured 1-9 % slower
+  // here: OpenBLAS zero-fills C for beta 0, so the fusion saves no pass; docs/benchmarks.md.)
+  DenseStack(learn::Mlp& net, const std::vector<int64_t>& input_split);
   // Folds an affine map of the input part `part` (x -> x * scale + shift) into the first layer.
   void foldInputAffine(size_t part, const torch::Tensor& scale, const torch::Tensor& shift);
   // Folds an affine map of the output (y -> y * scale + shift) into the last layer.
@@ -36,7 +37,6 @@ class DenseStack {
   std::vector<torch::Tensor> weights_t_, biases_;
   std::vector<torch::Tensor> storage_, views_;  // storage_: capacity rows; views_: the first rows_ of each
   int64_t capacity_ = 0, rows_ = 0;
-  bool fused_ = true;
 };
 
 }  // namespace modex::plan

@@ -25,7 +25,7 @@ int checkedThreads(double threads, const std::string& what);
 // the GEMMs `n` BLAS threads instead. Where the BLAS is not OpenBLAS only torch's is set.
 void pinMathThreads(int n);
 int blasThreads();  // OpenBLAS's current thread count; -1 when the BLAS is not OpenBLAS
-std::string mathThreadsDescription();  // "torch_threads=1 openblas_threads=1"
+std::string mathThreadsDescription();  // "torch_threads=1 openblas_threads=1 openblas_core=Zen"
 
 // threads - 1 persistent workers; the calling thread runs part 0. Not reentrant:
 // one run() at a time per pool.

@@ -42,8 +42,7 @@ class Dynamics {
 // The trajectories are the same at any thread count, to float rounding.
 class LearnedDynamics : public Dynamics {
  public:
-  explicit LearnedDynamics(std::shared_ptr<learn::InternalModel> forward_model, int threads = 1,
-                           bool fused_bias_relu = true);
+  explicit LearnedDynamics(std::shared_ptr<learn::InternalModel> forward_model, int threads = 1);
   int stateDim() const override { return model_->info().state_dim; }
   int actionDim() const override { return model_->info().action_dim; }
   void rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* trajectory) override;
