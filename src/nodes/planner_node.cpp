@@ -127,6 +127,8 @@ class RosHand : public plan::HandEnvironment {
 class PlannerNode {
  public:
   PlannerNode(ros::NodeHandle& nh, ros::NodeHandle& pnh) : pnh_(pnh) {
+    threads_ = threadsParam(pnh, "threads");  // bad input: refused before waiting for a hand
+    plan::pinMathThreads(1);                  // the planner's threads each run one GEMM stream
     const std::string hand_ns = pnh.param<std::string>("hand_namespace", "hand");
     hand_nh_ = ros::NodeHandle(hand_ns);
     setting_ = parseSetting(pnh.param<std::string>("setting", "quasi_static"));
@@ -151,8 +153,6 @@ class PlannerNode {
     const double model_gib = pnh.param("max_model_gib", 1.0);
     if (!(model_gib > 0) || !std::isfinite(model_gib)) throw Error("parameter ~max_model_gib must be > 0");
     max_model_bytes_ = static_cast<std::uintmax_t>(model_gib * (1ull << 30));
-    threads_ = threadsParam(pnh, "threads");
-    plan::pinMathThreads(1);  // the planner's threads each run one GEMM stream
     env_ = std::make_unique<RosHand>(hand_nh_, info_, setting_);
     markers_ = pnh.advertise<visualization_msgs::MarkerArray>("markers", 1, true);
     startSandbox();
