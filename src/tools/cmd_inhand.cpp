@@ -62,7 +62,9 @@ plan::InHandLoopConfig loopConfig(const Args& args, const std::string& task, con
   const std::string execute = args.get("execute", c.planner.execute_mean ? "mean" : "best");
   if (execute != "mean" && execute != "best") throw Error("--execute must be mean or best, not '" + execute + "'");
   c.planner.execute_mean = execute == "mean";
-  c.planner.warm_start = args.get("warm-start", c.planner.warm_start ? "true" : "false") == "true";
+  const std::string warm = args.get("warm-start", c.planner.warm_start ? "true" : "false");
+  if (warm != "true" && warm != "false") throw Error("--warm-start must be true or false, not '" + warm + "'");
+  c.planner.warm_start = warm == "true";
   applyVariant(args, &c);
   c.hand_model_path = args.get("hand-model", (runs / "hand_model.modex").string());
   c.run_dir = (runs / (task + "_" + method + "_s" + std::to_string(seed))).string();
@@ -178,6 +180,7 @@ int evalInHand(const Args& args, char** argv) {
       throw Error(std::string(e.what()) + "; or sim_cem (the planner through the simulator itself)");
     }
   }
+  loopConfig(args, tasks.at(0), methods.at(0), 0, runs);  // bad options refused here, before any run starts
   fs::create_directories(runs);
 
   if (args.options.count("run")) {  // a child: one run
