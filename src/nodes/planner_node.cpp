@@ -17,6 +17,10 @@
 // `command` and waits for a fresh `state`. Models: ~forward_model and
 // ~inverse_model (files), loaded on first use and again whenever the
 // parameters change; each is checked against the hand's get_info.
+// ~adapt (default false): online adaptation during ~reach (adaptation_monitor.h):
+// each executed step's residual against the forward model, a fault declared when
+// it stays above a threshold learned from healthy steps, fine-tunes in the
+// background, adapted models swapped in between steps.
 // ~threads (default: all cores): the planner's rollouts split the sample batch
 // across this many threads, one GEMM stream each; torch and OpenBLAS are pinned
 // to one thread so that the two do not oversubscribe the cores.
@@ -43,6 +47,7 @@
 #include "modex/plan/parallel.h"
 #include "modex/plan/reach_planner.h"
 #include "modex/ros/conversions.h"
+#include "adaptation_monitor.h"
 #include "reorient_service.h"
 
 namespace modex {
@@ -185,6 +190,7 @@ class PlannerNode {
     if (fwd != forward_path_ || inv != inverse_path_) {
       planners_.clear();
       models_ = plan::ModelSet();
+      adaptation_.reset();  // adapted to the old models
       forward_path_ = fwd;
       inverse_path_ = inv;
     }
@@ -393,6 +399,32 @@ class PlannerNode {
     }
   }
 
+  // The online adaptation of the models in use, while ~adapt is true (created on first use).
+  AdaptationMonitor* adaptation() {
+    if (!pnh_.param("adapt", false)) {
+      adaptation_.reset();
+      return nullptr;
+    }
+    if (!adaptation_) adaptation_ = std::make_unique<AdaptationMonitor>(pnh_, hand_, setting_, models_);
+    return adaptation_.get();
+  }
+
+  // Adapted models, from the next planning step on, for every planner of this node.
+  void swapModels(const plan::ModelSet& adapted) {
+    models_.forward = adapted.forward;
+    models_.inverse = adapted.inverse;
+    for (auto it = planners_.begin(); it != planners_.end();) {
+      try {
+        it->second->replaceModels(models_);
+        ++it;
+      } catch (const std::exception& e) {
+        ROS_WARN("planner_node: the %s planner cannot take the adapted models (%s); it is rebuilt on its next use",
+                 plan::methodName(it->first).c_str(), e.what());
+        it = planners_.erase(it);
+      }
+    }
+  }
+
   bool onPlan(modex::PlanReach::Request& req, modex::PlanReach::Response& res) {
     res.success = false;
     try {
@@ -459,10 +491,22 @@ class PlannerNode {
       mpc.success_threshold_m = hand_.success_threshold_m;
       const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(req.timeout > 0 ? req.timeout : 1e9);
       std::atomic<bool> stop_or_timeout{false};
-      const plan::MpcResult r = planner.reach(*env_, target, mpc, &stop_or_timeout, [&](const plan::PlanResult& p) {
-        publishMarkers(target, p.predicted);
-        if (stop_ || ros::WallTime::now() > deadline || !ros::ok()) stop_or_timeout = true;
-      });
+      AdaptationMonitor* monitor = adaptation();
+      const int episode = reach_episode_++;
+      auto on_step = [&](const torch::Tensor& s, const torch::Tensor& a, const torch::Tensor& n) {
+        try {
+          if (std::optional<plan::ModelSet> adapted = monitor->onStep(s, a, n, episode)) swapModels(*adapted);
+        } catch (const std::exception& e) {  // adaptation never stops a reach
+          ROS_WARN_THROTTLE(5, "planner_node: online adaptation skipped a step: %s", e.what());
+        }
+      };
+      const plan::MpcResult r = planner.reach(
+          *env_, target, mpc, &stop_or_timeout,
+          [&](const plan::PlanResult& p) {
+            publishMarkers(target, p.predicted);
+            if (stop_ || ros::WallTime::now() > deadline || !ros::ok()) stop_or_timeout = true;
+          },
+          monitor ? plan::ReachPlanner::StepCallback(on_step) : nullptr);
       res.success = true;
       res.reached = r.success;
       res.final_error_m = r.final_error_m;
@@ -662,6 +706,8 @@ class PlannerNode {
   std::unique_ptr<gesture::CostSandbox> sandbox_;  // null: it could not start (sandbox_problem_ says why)
   std::string sandbox_problem_;
   std::unique_ptr<ReorientService> reorient_;
+  std::unique_ptr<AdaptationMonitor> adaptation_;  // while ~adapt is true
+  int reach_episode_ = 0;                          // each reach is an episode of the adaptation's data
   ros::Publisher markers_;
   std::vector<ros::ServiceServer> services_;
 };

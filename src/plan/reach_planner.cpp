@@ -34,27 +34,37 @@ torch::Tensor checkedTarget(const std::vector<double>& target, const HandDescrip
 
 ReachPlanner::ReachPlanner(const HandDescription& hand, Setting setting, Method method, const PlannerConfig& config,
                            const ModelSet& models)
-    : hand_(hand), setting_(setting), method_(method), config_(config), models_(models) {
+    : hand_(hand), setting_(setting), method_(method), config_(config) {
   config_.validate(method);
-  if (method == Method::kSimCem) {
-    if (!models.simulator) throw Error("sim_cem needs the hand's simulator");
-    auto sim = std::make_unique<SimDynamics>(models.simulator, setting, config_.threads);
-    sim_ = sim.get();
-    dynamics_ = std::move(sim);
-  } else {
-    if (!models.forward) throw Error(methodName(method) + " needs a forward model");
-    models.forward->checkFor(hand, learn::ModelKind::kForward, "the forward model");
-    if (models.forward->info().setting != setting) {
-      throw Error("the forward model was trained on " + settingName(models.forward->info().setting) +
-                  " data; this planner runs the " + settingName(setting) + " setting");
-    }
-    dynamics_ = std::make_unique<LearnedDynamics>(models.forward, config_.threads);
-  }
-  if (method == Method::kModex) {
-    if (!models.inverse) throw Error("modex needs an inverse model (bidirectional planning)");
-    models.inverse->checkFor(hand, learn::ModelKind::kInverse, "the inverse model");
-  }
+  replaceModels(models);
   optimizer_ = makeOptimizer(method, config_);
+}
+
+void ReachPlanner::replaceModels(const ModelSet& models) {
+  std::unique_ptr<Dynamics> dynamics;
+  SimDynamics* sim = nullptr;
+  if (method_ == Method::kSimCem) {
+    if (!models.simulator) throw Error("sim_cem needs the hand's simulator");
+    auto d = std::make_unique<SimDynamics>(models.simulator, setting_, config_.threads);
+    sim = d.get();
+    dynamics = std::move(d);
+  } else {
+    if (!models.forward) throw Error(methodName(method_) + " needs a forward model");
+    models.forward->checkFor(hand_, learn::ModelKind::kForward, "the forward model");
+    if (models.forward->info().setting != setting_) {
+      throw Error("the forward model was trained on " + settingName(models.forward->info().setting) +
+                  " data; this planner runs the " + settingName(setting_) + " setting");
+    }
+    dynamics = std::make_unique<LearnedDynamics>(models.forward, config_.threads);
+  }
+  if (method_ == Method::kModex) {
+    if (!models.inverse) throw Error("modex needs an inverse model (bidirectional planning)");
+    models.inverse->checkFor(hand_, learn::ModelKind::kInverse, "the inverse model");
+  }
+  // every check passed: only now is anything replaced
+  models_ = models;
+  dynamics_ = std::move(dynamics);
+  sim_ = sim;
 }
 
 PlanResult ReachPlanner::plan(const torch::Tensor& state, const torch::Tensor& target, const SimHand* simulator) {
@@ -71,7 +81,8 @@ PlanResult ReachPlanner::plan(const torch::Tensor& state, const torch::Tensor& t
 }
 
 MpcResult ReachPlanner::reach(HandEnvironment& env, const torch::Tensor& target, const MpcConfig& mpc,
-                              const std::atomic<bool>* stop, const std::function<void(const PlanResult&)>& on_plan) {
+                              const std::atomic<bool>* stop, const std::function<void(const PlanResult&)>& on_plan,
+                              const StepCallback& on_step) {
   MpcResult r;
   optimizer_->resetMemory();
   torch::Tensor state = env.observe();
@@ -86,10 +97,13 @@ MpcResult ReachPlanner::reach(HandEnvironment& env, const torch::Tensor& target,
     r.samples_per_step = p.samples_used;
     if (on_plan) on_plan(p);
     if (!torch::isfinite(p.actions).all().item<bool>()) throw Error("the plan is not finite; nothing was executed");
-    env.apply(p.actions[0]);  // execute the first action, then replan
+    const torch::Tensor action = p.actions[0];
+    env.apply(action);  // execute the first action, then replan
     optimizer_->shift();
     ++r.steps;
-    state = env.observe();
+    const torch::Tensor next = env.observe();
+    if (on_step) on_step(state, action, next);
+    state = next;
     r.final_error_m = meanFingertipDistance(state, target);
   }
   r.final_authors_error_m = authorsReachError(state, target);

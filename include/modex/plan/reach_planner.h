@@ -59,9 +59,17 @@ class ReachPlanner {
                const ModelSet& models);
 
   PlanResult plan(const torch::Tensor& state, const torch::Tensor& target, const SimHand* simulator = nullptr);
+  // After each executed step: the state, the action and the next state. Called
+  // between two planning steps, so replaceModels may be called from it.
+  using StepCallback = std::function<void(const torch::Tensor& state, const torch::Tensor& action,
+                                          const torch::Tensor& next_state)>;
   MpcResult reach(HandEnvironment& env, const torch::Tensor& target, const MpcConfig& mpc,
                   const std::atomic<bool>* stop = nullptr,
-                  const std::function<void(const PlanResult&)>& on_plan = nullptr);
+                  const std::function<void(const PlanResult&)>& on_plan = nullptr,
+                  const StepCallback& on_step = nullptr);
+  // Plans with other models of the same hand and setting from the next step on
+  // (online adaptation); the optimiser keeps its warm start. Checked as in the constructor.
+  void replaceModels(const ModelSet& models);
   Method method() const { return method_; }
   const PlannerConfig& config() const { return config_; }
   Dynamics& dynamics() { return *dynamics_; }
