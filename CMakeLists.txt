@@ -76,7 +76,8 @@ add_library(modex_plan
   src/plan/inhand_planner.cpp
   src/plan/inhand_study.cpp
   src/plan/adaptation_study.cpp
-  src/plan/online_adaptation.cpp)
+  src/plan/online_adaptation.cpp
+  src/plan/online_study.cpp)
 target_include_directories(modex_plan PUBLIC include)
 target_link_libraries(modex_plan PUBLIC modex_learn ${CMAKE_DL_LIBS})
 target_compile_options(modex_plan PRIVATE -Wall)
@@ -145,6 +146,7 @@ add_dependencies(modex_gesture modex_cost_sandbox)
 
 # --- the command-line tool: `rosrun modex modex <subcommand>`, no ROS master needed ---
 add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp src/tools/cmd_learn.cpp src/tools/cmd_inhand.cpp src/tools/cmd_adaptation.cpp
+  src/tools/cmd_online_adaptation.cpp
   src/tools/cmd_plan.cpp src/tools/cmd_eval.cpp src/tools/cmd_gesture.cpp)
 set_target_properties(modex_cli PROPERTIES OUTPUT_NAME modex)
 target_link_libraries(modex_cli modex_ros modex_plan modex_gesture)

@@ -181,6 +181,44 @@ def adaptation(out):
     plt.close(fig)
 
 
+def adaptation_online(out):
+    """adaptation_online.csv: one panel per hand and scenario, reach success per block of targets
+    against the targets reached, with online adaptation (solid) and without (dashed); the fault's
+    target dotted."""
+    path = os.path.join(out, "adaptation_online.csv")
+    if not os.path.exists(path):
+        return
+    r = rows(path)
+    runs = sorted({(x["hand"], x["setting"], x["scenario"]) for x in r})
+    if not runs:
+        return
+    fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs), 3.8), squeeze=False)
+    for ax, (hand, setting, scen) in zip(axes[0], runs):
+        fault_target = None
+        for adapt, style in (("on", "-"), ("off", "--")):
+            sel = [x for x in r if (x["hand"], x["setting"], x["scenario"], x["adapt"]) == (hand, setting, scen, adapt)]
+            if not sel:
+                continue
+            sel.sort(key=lambda x: int(x["block"]))
+            xs = [int(x["first_target"]) + int(x["targets"]) for x in sel]
+            ax.plot(xs, [100 * float(x["success"]) for x in sel], ls=style, marker="o", ms=3,
+                    label="online adaptation" if adapt == "on" else "no adaptation")
+            for x in sel:  # the fault came after the block whose steps end at fault_step
+                if int(x["steps_end"]) <= int(x["fault_step"]):
+                    fault_target = int(x["first_target"]) + int(x["targets"])
+        if fault_target is not None:
+            ax.axvline(fault_target, color="k", ls=":", lw=1, label="fault")
+        ax.set_ylim(-5, 105)
+        ax.set_xlabel("targets reached")
+        ax.set_ylabel("success per block (%)")
+        ax.set_title("%s %s: %s" % (hand, setting, scen), fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "adaptation_online.png"), dpi=110)
+    plt.close(fig)
+
+
 if __name__ == "__main__":
     out = sys.argv[1] if len(sys.argv) > 1 else "docs/results"
     data_volume(out)
@@ -188,3 +226,4 @@ if __name__ == "__main__":
     consumption(out)
     inhand(out)
     adaptation(out)
+    adaptation_online(out)

@@ -83,7 +83,7 @@ double rmsMm(learn::InternalModel& m, const TransitionSet& d) { return 1000 * st
 
 }  // namespace
 
-// The detector on the Allegro: its threshold learned from 100 healthy steps, then
+// The detector on the Allegro: its threshold learned from 200 healthy steps, then
 // silent for 1,000 more healthy ones; fatigue 0.4 on every actuator and one broken
 // finger actuator are each declared within a few windows.
 TEST(OnlineAdaptation, DetectorIsQuietOnHealthyStepsAndFiresOnAFault) {
@@ -91,7 +91,7 @@ TEST(OnlineAdaptation, DetectorIsQuietOnHealthyStepsAndFiresOnAFault) {
   const HandDescription& hand = small.hand;
   ExploreConfig ec;
   ec.setting = Setting::kQuasiStatic;
-  ec.transitions = 1100;
+  ec.transitions = 1200;
   ec.seed = 7 + modex::testing::seedOffset();
   const TransitionSet healthy = explore(small.models.simulator, ec);
 
@@ -99,10 +99,10 @@ TEST(OnlineAdaptation, DetectorIsQuietOnHealthyStepsAndFiresOnAFault) {
   for (const auto& scenario : plan::adaptationScenarios(hand, {hand.actuators[5]}, {0.4}, {})) {
     plan::OnlineAdapter adapter(hand, Setting::kQuasiStatic, small.models, cfg);
     int episode = 0;
-    auto steps = feed(adapter, healthy, 0, 100, &episode);
-    ASSERT_EQ(adapter.phase(), plan::AdaptationPhase::kHealthy) << "calibrated after 100 steps";
+    auto steps = feed(adapter, healthy, 0, 200, &episode);
+    ASSERT_EQ(adapter.phase(), plan::AdaptationPhase::kHealthy) << "calibrated after 200 steps";
     const double threshold = adapter.detector().threshold_m();
-    steps = feed(adapter, healthy, 100, 1100, &episode);
+    steps = feed(adapter, healthy, 200, 1200, &episode);
     double largest = 0;
     for (const auto& s : steps) {
       EXPECT_FALSE(s.fault_declared) << "a fault declared on healthy step " << s.step;
@@ -119,7 +119,12 @@ TEST(OnlineAdaptation, DetectorIsQuietOnHealthyStepsAndFiresOnAFault) {
     for (size_t i = 0; i < steps.size(); ++i) {
       if (steps[i].fault_declared && declared_at < 0) declared_at = static_cast<int>(i) + 1;
     }
-    std::printf("%s: declared after %d faulty steps (window %d)\n", scenario.name.c_str(), declared_at, cfg.window);
+    std::vector<double> faulty_smoothed;
+    for (const auto& st : steps) faulty_smoothed.push_back(st.smoothed_m);
+    std::sort(faulty_smoothed.begin(), faulty_smoothed.end());
+    std::printf("%s: declared after %d faulty steps (window %d); smoothed residual under the fault: median %.0f %% of "
+                "the threshold\n",
+                scenario.name.c_str(), declared_at, cfg.window, 100 * faulty_smoothed[100] / threshold);
     EXPECT_GT(declared_at, 0) << scenario.name << ": never declared";
     EXPECT_LE(declared_at, 5 * cfg.window) << scenario.name;
     EXPECT_EQ(adapter.phase(), plan::AdaptationPhase::kFault);
@@ -141,6 +146,7 @@ TEST(OnlineAdaptation, FineTuningRecoversALinearSystemWithOneInputZeroed) {
   const double healthy_mm = rmsMm(*model, healthy.sample(500, 98));
 
   plan::OnlineAdaptationConfig cfg;
+  cfg.calibration_steps = 100;
   cfg.min_samples = 400;
   cfg.refit_every = 400;
   cfg.epochs = 40;
@@ -201,6 +207,7 @@ TEST(OnlineAdaptation, AFineTuneThatMakesTheModelWorseIsNotSwappedIn) {
   LinearHand broken = healthy;
   broken.B.col(0).setZero();
   plan::OnlineAdaptationConfig cfg;
+  cfg.calibration_steps = 100;
   cfg.min_samples = 200;
   cfg.learning_rate = 0.9;
   cfg.epochs = 5;

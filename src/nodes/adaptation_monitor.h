@@ -4,7 +4,7 @@
 // (modex/AdaptationStatus) and a diagnostic_msgs status on /diagnostics, and
 // hands the node an adapted model set when a background fine-tune has passed
 // its validation. Each swap and each refused fine-tune is logged.
-//   ~adapt_calibration_steps (100)  ~adapt_threshold_m (0: learned)  ~adapt_threshold_factor (1.5)
+//   ~adapt_calibration_steps (200)  ~adapt_threshold_m (0: learned)  ~adapt_threshold_factor (1.5)
 //   ~adapt_window (10)  ~adapt_min_samples (100)  ~adapt_refit_every (100)  ~adapt_epochs (30)
 //   ~adapt_learning_rate (1e-4)  ~adapt_inverse (true)
 //   ~adapt_output_dir ($ROS_HOME/modex_adapted): adapted models, with their provenance

@@ -60,14 +60,18 @@ ResidualDetector::Reading ResidualDetector::add(double residual_m) {
   r.smoothed_m = recent_sum_ / recent_.size();
   if (!calibrated()) {
     healthy_sum_ += residual_m;
+    healthy_sq_sum_ += residual_m * residual_m;
     ++healthy_count_;
     if (static_cast<int>(recent_.size()) == window_ || healthy_count_ < window_) healthy_smoothed_.push_back(r.smoothed_m);
     if (healthy_count_ >= calibration_steps_) {
       healthy_mean_m_ = healthy_sum_ / healthy_count_;
-      // the largest moving average seen while healthy, with a margin: a bound the
-      // healthy hand reached, not a distribution assumed for it
+      const double sd = std::sqrt(std::max(0.0, healthy_sq_sum_ / healthy_count_ - healthy_mean_m_ * healthy_mean_m_));
+      // a bound the healthy hand reached (the largest moving average seen), and one it
+      // would rarely reach (4 standard errors of a window's mean above the mean):
+      // the larger, with a margin. Either alone is noisy on a few hundred steps.
       const double largest = *std::max_element(healthy_smoothed_.begin(), healthy_smoothed_.end());
-      threshold_m_ = factor_ * std::max(largest, 1e-9);
+      const double rare = healthy_mean_m_ + 4 * sd / std::sqrt(static_cast<double>(window_));
+      threshold_m_ = factor_ * std::max({largest, rare, 1e-9});
       healthy_smoothed_.clear();
     }
     return r;
@@ -185,10 +189,13 @@ AdaptationStep OnlineAdapter::record(const torch::Tensor& state, const torch::Te
     }
     buffer_.add(episode, episode_step_, s.data(), a.data(), n.data());
     ++since_fit_;
-    if (reading.persistent && !reading.above) {
-      // the model predicts the hand again: an adapted one (recovered), or the fault went away by itself
-      out.recovered = swaps_ > swaps_at_fault_;
-      phase_ = out.recovered ? AdaptationPhase::kRecovered : AdaptationPhase::kHealthy;
+    if (reading.persistent && !reading.above && swaps_ > swaps_at_fault_) {
+      phase_ = AdaptationPhase::kRecovered;  // an adapted model predicts the hand again
+      out.recovered = true;
+    } else if (!reading.above && detector_.runLength() >= std::max(config_.window, config_.calibration_steps)) {
+      // below the threshold for as long as calibration took, with no adapted model:
+      // the fault went away by itself (a fault that shows only now and then stays declared)
+      phase_ = AdaptationPhase::kHealthy;
     }
   } else if ((phase_ == AdaptationPhase::kHealthy || phase_ == AdaptationPhase::kRecovered) && reading.persistent &&
              reading.above) {

@@ -31,9 +31,10 @@
 namespace modex::plan {
 
 struct OnlineAdaptationConfig {
-  int calibration_steps = 100;   // healthy steps the threshold is learned from
+  int calibration_steps = 200;   // healthy steps the threshold is learned from
   double threshold_m = 0;        // > 0: this threshold on the smoothed residual, no calibration
-  double threshold_factor = 1.5; // learned threshold: factor x the largest healthy smoothed residual
+  double threshold_factor = 1.5; // learned threshold: factor x max(largest healthy smoothed residual,
+                                 //   healthy mean + 4 standard errors of a window's mean)
   int window = 10;               // steps of the residual's moving average, and of the fault's persistence
   int min_samples = 100;         // transitions under the fault before the first fine-tune
   int refit_every = 100;         // new transitions between two fine-tunes
@@ -70,6 +71,7 @@ class ResidualDetector {
   bool calibrated() const { return threshold_m_ > 0; }
   double threshold_m() const { return threshold_m_; }
   double healthyMean_m() const { return healthy_mean_m_; }
+  int runLength() const { return run_; }  // consecutive steps on the current side of the threshold
 
  private:
   int window_, calibration_steps_;
@@ -78,7 +80,7 @@ class ResidualDetector {
   std::deque<double> recent_;
   double recent_sum_ = 0;
   std::vector<double> healthy_smoothed_;  // during calibration
-  double healthy_sum_ = 0;
+  double healthy_sum_ = 0, healthy_sq_sum_ = 0;
   long healthy_count_ = 0;
   int run_ = 0;          // consecutive steps on the same side of the threshold
   bool last_above_ = false;

@@ -1,0 +1,174 @@
+// `modex eval adaptation --online`: per hand and fault scenario, a stream of
+// targets reached by MoDex on a hand that is not reset between them; the fault is
+// injected after --fault-after targets; once with online adaptation (the
+// OnlineAdapter of planner_node's ~adapt) and once without. The targets are drawn
+// from exploration under the fault, so the faulty hand can reach every one of
+// them (a fatigued position servo cannot reach the whole healthy range).
+// Rows per block of targets go to <out>/adaptation_online.csv as each run
+// finishes; a rerun skips the runs already there.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "cli_args.h"
+#include "modex/plan/online_study.h"
+#include "modex/plan/reach_eval.h"
+
+namespace fs = std::filesystem;
+
+namespace modex::cli {
+
+namespace {
+
+const char* kOnlineHeader =
+    "hand,setting,scenario,adapt,block,first_target,targets,success,mean_error_mm,steps_end,swaps,phase,"
+    "fault_step,declared_step,first_swap_step,seed";
+
+std::set<std::string> doneRuns(const fs::path& csv) {
+  std::set<std::string> done;
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+    if (f.size() >= 16) done.insert(f[0] + "|" + f[1] + "|" + f[2] + "|" + f[3] + "|" + f[15]);
+  }
+  return done;
+}
+
+// Healthy forward and inverse models: trained once into <out>/models (not committed), reused after.
+plan::ModelSet healthyModels(const Args& args, const HandDescription& hand, std::shared_ptr<const SimModel> sim,
+                             Setting setting, std::uint64_t seed, const fs::path& out) {
+  plan::ModelSet set;
+  set.simulator = sim;
+  TransitionSet data;
+  for (auto kind : {learn::ModelKind::kForward, learn::ModelKind::kInverse}) {
+    const fs::path path = out / "models" /
+                          ("online_" + hand.name + "_" + settingName(setting) + "_" + learn::modelKindName(kind) + "_s" +
+                           std::to_string(seed) + ".modex");
+    if (!fs::exists(path)) {
+      if (data.size() == 0) {
+        ExploreConfig ec;
+        ec.setting = setting;
+        ec.transitions = static_cast<int>(args.number("train-transitions", 10000));
+        ec.seed = seed;
+        ec.threads = static_cast<int>(args.number("explore-threads", 2));
+        data = explore(sim, ec);
+      }
+      learn::TrainConfig tc = learn::defaultTrainConfig(kind, setting);
+      tc.epochs = static_cast<int>(args.number("epochs", 60));
+      tc.learning_rate = args.number("learning-rate", 1e-3);
+      tc.seed = seed;
+      const auto t0 = std::chrono::steady_clock::now();
+      const learn::TrainResult r = learn::train(data, tc, {{"explore_seed", seed}, {"study", "adaptation_online"}});
+      fs::create_directories(path.parent_path());
+      learn::ModelInfo info = r.info;
+      learn::Mlp net = r.net;
+      learn::saveModel(path.string(), info, net);
+      std::printf("online adaptation %s: %s model trained on %zu transitions, %d epochs, %.1f min\n", hand.name.c_str(),
+                  learn::modelKindName(kind).c_str(), data.size(), r.epochs_run,
+                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 60);
+    }
+    auto m = std::make_shared<learn::InternalModel>(learn::loadModel(path.string()));
+    m->checkFor(hand, kind, path.string());
+    (kind == learn::ModelKind::kForward ? set.forward : set.inverse) = m;
+  }
+  return set;
+}
+
+}  // namespace
+
+int evalOnlineAdaptation(const Args& args) {
+  const fs::path out = args.get("out", "docs/results");
+  const auto hands = splitList(args.get("hand", "allegro"));
+  const Setting setting = parseSetting(args.get("setting", "quasi_static"));
+  const std::uint64_t seed = static_cast<std::uint64_t>(args.number("seed", 0));
+  const int count = static_cast<int>(args.number("targets", 300));
+  plan::OnlineStudyConfig cfg;
+  cfg.setting = setting;
+  cfg.fault_after = static_cast<int>(args.number("fault-after", 100));
+  cfg.block = static_cast<int>(args.number("block", 25));
+  cfg.max_steps = static_cast<int>(args.number("steps", setting == Setting::kQuasiStatic ? 3 : 50));
+  cfg.seed = seed;
+  cfg.adaptation.seed = seed;
+  cfg.adaptation.epochs = static_cast<int>(args.number("finetune-epochs", cfg.adaptation.epochs));
+  cfg.adaptation.learning_rate = args.number("finetune-learning-rate", 1e-3);
+  cfg.adaptation.min_samples = static_cast<int>(args.number("min-samples", cfg.adaptation.min_samples));
+  cfg.adaptation.refit_every = static_cast<int>(args.number("refit-every", cfg.adaptation.refit_every));
+  cfg.adaptation.validate();
+  if (count <= cfg.fault_after) throw Error("--targets must be more than --fault-after");
+  std::vector<std::string> broken = splitList(args.get("broken", ""));
+  std::vector<double> fatigue;
+  for (const auto& x : splitList(args.get("fatigue", "0.6,0.4"))) fatigue.push_back(std::stod(x));
+  std::vector<HandDescription> descs;
+  for (const auto& h : hands) {
+    descs.push_back(loadHand(h));
+    plan::adaptationScenarios(descs.back(), broken, fatigue, {});  // checked before anything runs
+  }
+
+  fs::create_directories(out);
+  const fs::path csv = out / "adaptation_online.csv";
+  if (!fs::exists(csv)) std::ofstream(csv) << kOnlineHeader << "\n";
+  const std::set<std::string> done = doneRuns(csv);
+  for (const HandDescription& hand : descs) {
+    auto sim = SimModel::load(hand);
+    cfg.planner = plan::PlannerConfig::defaults(setting, hand.name);
+    cfg.planner.threads = 1;  // the other core fine-tunes
+    plan::ModelSet models;
+    for (const auto& s : plan::adaptationScenarios(hand, broken, fatigue, {})) {
+      // the same stream with and without adaptation: targets the faulty hand can reach
+      plan::AdaptationConfig ac;
+      ac.setting = setting;
+      const TransitionSet pool = plan::exploreWithFault(sim, s, ac, 4 * count, seed + 4242);
+      const std::vector<torch::Tensor> targets = plan::drawTargets(pool, count, seed + 17);
+      for (bool adapt : {false, true}) {
+        const std::string key = hand.name + "|" + settingName(setting) + "|" + s.name + "|" + (adapt ? "on" : "off") +
+                                "|" + std::to_string(seed);
+        if (done.count(key)) continue;
+        if (!models.forward) models = healthyModels(args, hand, sim, setting, seed, out);
+        cfg.adapt = adapt;
+        const auto t0 = std::chrono::steady_clock::now();
+        const plan::OnlineStudyRun run = plan::runOnlineStudy(sim, models, s, targets, cfg);
+        std::ofstream f(csv, std::ios::app);
+        double healthy = 0;
+        int healthy_blocks = 0;
+        long recovered_after = -1;
+        for (size_t i = 0; i < run.blocks.size(); ++i) {
+          const auto& b = run.blocks[i];
+          char buf[512];
+          std::snprintf(buf, sizeof buf, "%s,%s,%s,%s,%zu,%d,%d,%.3f,%.2f,%ld,%d,%s,%ld,%ld,%ld,%llu", hand.name.c_str(),
+                        settingName(setting).c_str(), s.name.c_str(), adapt ? "on" : "off", i, b.first_target,
+                        b.targets, b.success, b.mean_error_mm, b.steps_end, b.swaps, b.phase.c_str(), run.fault_step,
+                        run.declared_step, run.first_swap_step, static_cast<unsigned long long>(seed));
+          f << buf << "\n";
+          if (b.first_target + b.targets <= cfg.fault_after) {
+            healthy += b.success, ++healthy_blocks;
+          } else if (recovered_after < 0 && healthy_blocks > 0 && b.first_target >= cfg.fault_after &&
+                     b.success >= healthy / healthy_blocks - 0.10) {
+            recovered_after = b.steps_end - run.fault_step;
+          }
+        }
+        const auto& last = run.blocks.back();
+        std::printf("online adaptation %s %s, adaptation %s: healthy success %.2f, last block %.2f (%.1f mm); "
+                    "declared %ld, first swap %ld steps after the fault; success within 10 points of healthy %s%ld "
+                    "steps after it (%.1f min, fine-tunes %.0f s)\n",
+                    hand.name.c_str(), s.name.c_str(), adapt ? "on" : "off",
+                    healthy_blocks ? healthy / healthy_blocks : 0.0, last.success, last.mean_error_mm,
+                    run.declared_step < 0 ? -1 : run.declared_step - run.fault_step,
+                    run.first_swap_step < 0 ? -1 : run.first_swap_step - run.fault_step,
+                    recovered_after < 0 ? "never: " : "by the end of the block ", recovered_after,
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 60, run.fine_tune_s);
+        std::fflush(stdout);
+      }
+    }
+  }
+  std::printf("eval adaptation --online: rows in %s\n", csv.c_str());
+  return 0;
+}
+
+}  // namespace modex::cli
