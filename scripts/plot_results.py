@@ -189,31 +189,50 @@ def adaptation_online(out):
     if not os.path.exists(path):
         return
     r = rows(path)
-    runs = sorted({(x["hand"], x["setting"], x["scenario"]) for x in r})
-    if not runs:
+    panels = sorted({(x["hand"], x["setting"]) for x in r})
+    if not panels:
         return
-    fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs), 3.8), squeeze=False)
-    for ax, (hand, setting, scen) in zip(axes[0], runs):
-        fault_target = None
-        for adapt, style in (("on", "-"), ("off", "--")):
-            sel = [x for x in r if (x["hand"], x["setting"], x["scenario"], x["adapt"]) == (hand, setting, scen, adapt)]
-            if not sel:
+    per = {p: [] for p in panels}
+    for x in r:
+        key = (x["hand"], x["setting"])
+        if x["scenario"] not in per[key]:
+            per[key].append(x["scenario"])
+    cols = max(len(v) for v in per.values())
+    fig, axes = plt.subplots(len(panels), cols, figsize=(2.6 * cols, 2.3 * len(panels)), squeeze=False,
+                             sharex=True, sharey=True)
+    for row, (hand, setting) in enumerate(panels):
+        scens = sorted(per[(hand, setting)], key=lambda n: (n.startswith("fatigue"), n))
+        for col in range(cols):
+            ax = axes[row][col]
+            if col >= len(scens):
+                ax.axis("off")
                 continue
-            sel.sort(key=lambda x: int(x["block"]))
-            xs = [int(x["first_target"]) + int(x["targets"]) for x in sel]
-            ax.plot(xs, [100 * float(x["success"]) for x in sel], ls=style, marker="o", ms=3,
-                    label="online adaptation" if adapt == "on" else "no adaptation")
-            for x in sel:  # the fault came after the block whose steps end at fault_step
-                if int(x["steps_end"]) <= int(x["fault_step"]):
-                    fault_target = int(x["first_target"]) + int(x["targets"])
-        if fault_target is not None:
-            ax.axvline(fault_target, color="k", ls=":", lw=1, label="fault")
-        ax.set_ylim(-5, 105)
-        ax.set_xlabel("targets reached")
-        ax.set_ylabel("success per block (%)")
-        ax.set_title("%s %s: %s" % (hand, setting, scen), fontsize=9)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
+            scen = scens[col]
+            fault_target = None
+            for adapt, style in (("on", "-"), ("off", "--")):
+                sel = [x for x in r if (x["hand"], x["setting"], x["scenario"], x["adapt"]) ==
+                       (hand, setting, scen, adapt)]
+                if not sel:
+                    continue
+                sel.sort(key=lambda x: int(x["block"]))
+                xs = [int(x["first_target"]) + int(x["targets"]) for x in sel]
+                ax.plot(xs, [100 * float(x["success"]) for x in sel], ls=style, marker="o", ms=2,
+                        label="online adaptation" if adapt == "on" else "no adaptation")
+                for x in sel:  # the fault came after the last block that ended before fault_step
+                    if int(x["steps_end"]) <= int(x["fault_step"]):
+                        fault_target = int(x["first_target"]) + int(x["targets"])
+            if fault_target is not None:
+                ax.axvline(fault_target, color="k", ls=":", lw=1, label="fault")
+            ax.set_ylim(-5, 105)
+            ax.set_title("%s %s: %s" % (hand, setting.replace("_", "-"), scen), fontsize=7)
+            ax.tick_params(labelsize=7)
+            ax.grid(True, alpha=0.3)
+            if row == len(panels) - 1:
+                ax.set_xlabel("targets reached", fontsize=7)
+            if col == 0:
+                ax.set_ylabel("success per block (%)", fontsize=7)
+            if row == 0 and col == 0:
+                ax.legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(os.path.join(out, "adaptation_online.png"), dpi=110)
     plt.close(fig)

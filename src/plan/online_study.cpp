@@ -28,6 +28,11 @@ OnlineStudyRun runOnlineStudy(std::shared_ptr<const SimModel> sim, const ModelSe
   OnlineStudyBlock b;
   for (size_t t = 0; t < targets.size(); ++t) {
     if (static_cast<int>(t) == cfg.fault_after) {
+      if (adapter && !adapter->detector().calibrated()) {
+        throw Error("online study: the adapter is still calibrating after " + std::to_string(steps) +
+                    " healthy steps (" + std::to_string(cfg.adaptation.calibration_steps) +
+                    " needed): raise fault_after or lower the calibration steps");
+      }
       for (int id : scenario.actuators) sim_hand.setFault(id, scenario.kind, scenario.scale);
       run.fault_step = steps;
     }

@@ -39,6 +39,7 @@ ReachSummary evaluateReach(const HandDescription& hand, Setting setting, Method 
   PlannerConfig cfg = config;
   ReachPlanner planner(hand, setting, method, cfg, m);
   SimHand env_hand(sim);
+  for (const ActuatorFault& f : eval.faults) env_hand.setFault(f.actuator, f.kind, f.scale);  // kept across resets
   MpcConfig mpc;
   mpc.max_steps = eval.max_steps > 0 ? eval.max_steps : (setting == Setting::kQuasiStatic ? 1 : 50);
   mpc.success_threshold_m = hand.success_threshold_m;

@@ -88,10 +88,10 @@ int evalOnlineAdaptation(const Args& args) {
   const auto hands = splitList(args.get("hand", "allegro"));
   const Setting setting = parseSetting(args.get("setting", "quasi_static"));
   const std::uint64_t seed = static_cast<std::uint64_t>(args.number("seed", 0));
-  const int count = static_cast<int>(args.number("targets", 300));
+  const int count = static_cast<int>(args.number("targets", 400));
   plan::OnlineStudyConfig cfg;
   cfg.setting = setting;
-  cfg.fault_after = static_cast<int>(args.number("fault-after", 100));
+  cfg.fault_after = static_cast<int>(args.number("fault-after", 150));
   cfg.block = static_cast<int>(args.number("block", 25));
   cfg.max_steps = static_cast<int>(args.number("steps", setting == Setting::kQuasiStatic ? 3 : 50));
   cfg.seed = seed;
@@ -100,6 +100,7 @@ int evalOnlineAdaptation(const Args& args) {
   cfg.adaptation.learning_rate = args.number("finetune-learning-rate", 1e-3);
   cfg.adaptation.min_samples = static_cast<int>(args.number("min-samples", cfg.adaptation.min_samples));
   cfg.adaptation.refit_every = static_cast<int>(args.number("refit-every", cfg.adaptation.refit_every));
+  cfg.adaptation.calibration_steps = static_cast<int>(args.number("calibration-steps", 100));
   cfg.adaptation.validate();
   if (count <= cfg.fault_after) throw Error("--targets must be more than --fault-after");
   std::vector<std::string> broken = splitList(args.get("broken", ""));
@@ -168,6 +169,110 @@ int evalOnlineAdaptation(const Args& args) {
     }
   }
   std::printf("eval adaptation --online: rows in %s\n", csv.c_str());
+  return 0;
+}
+
+}  // namespace modex::cli
+
+namespace modex::cli {
+
+// `modex eval adaptation --reach`: what the faults do to reaching. Per hand, setting
+// and scenario, MoDex reaches the same targets (drawn from exploration under the
+// fault) on the healthy hand with the healthy models, on the faulty hand with the
+// healthy models, and on the faulty hand with models fine-tuned on 1,000
+// transitions gathered under the fault (the paper's adaptation procedure, 30
+// epochs). Rows to <out>/adaptation_reach.csv; a rerun skips the scenarios there.
+int evalReachUnderFaults(const Args& args) {
+  const fs::path out = args.get("out", "docs/results");
+  const auto hands = splitList(args.get("hand", "allegro,shadow,myohand"));
+  const Setting setting = parseSetting(args.get("setting", "quasi_static"));
+  const std::uint64_t seed = static_cast<std::uint64_t>(args.number("seed", 0));
+  const int episodes = static_cast<int>(args.number("episodes", 50));
+  const int finetune_samples = static_cast<int>(args.number("finetune-samples", 1000));
+  const int finetune_epochs = static_cast<int>(args.number("finetune-epochs", 30));
+  if (episodes < 1 || finetune_samples < 100 || finetune_epochs < 1) {
+    throw Error("--episodes must be >= 1, --finetune-samples >= 100, --finetune-epochs >= 1");
+  }
+  std::vector<std::string> broken = splitList(args.get("broken", ""));
+  std::vector<double> fatigue;
+  for (const auto& x : splitList(args.get("fatigue", "0.8,0.6,0.4,0.2"))) fatigue.push_back(std::stod(x));
+  std::vector<HandDescription> descs;
+  for (const auto& h : hands) {
+    descs.push_back(loadHand(h));
+    plan::adaptationScenarios(descs.back(), broken, fatigue, {});
+  }
+  fs::create_directories(out);
+  const fs::path csv = out / "adaptation_reach.csv";
+  if (!fs::exists(csv)) std::ofstream(csv) << "hand,setting,scenario,condition,episodes,success,error_mm,seed\n";
+  std::set<std::string> done;
+  {
+    std::ifstream in(csv);
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line)) {
+      std::vector<std::string> f;
+      std::stringstream ss(line);
+      for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+      if (f.size() >= 8) done.insert(f[0] + "|" + f[1] + "|" + f[2] + "|" + f[7]);
+    }
+  }
+  for (const HandDescription& hand : descs) {
+    auto sim = SimModel::load(hand);
+    plan::ModelSet healthy;
+    plan::PlannerConfig pc = plan::PlannerConfig::defaults(setting, hand.name);
+    pc.threads = static_cast<int>(args.number("threads", 2));
+    for (const auto& s : plan::adaptationScenarios(hand, broken, fatigue, {})) {
+      if (done.count(hand.name + "|" + settingName(setting) + "|" + s.name + "|" + std::to_string(seed))) continue;
+      if (!healthy.forward) healthy = healthyModels(args, hand, sim, setting, seed, out);
+      const auto t0 = std::chrono::steady_clock::now();
+      plan::AdaptationConfig ac;
+      ac.setting = setting;
+      const TransitionSet pool = plan::exploreWithFault(sim, s, ac, 4 * episodes, seed + 4242);
+      const std::vector<torch::Tensor> targets = plan::drawTargets(pool, episodes, seed + 17);
+      const TransitionSet fit = plan::exploreWithFault(sim, s, ac, finetune_samples, seed * 2 + 1000001);
+      plan::ModelSet tuned = healthy;
+      for (auto kind : {learn::ModelKind::kForward, learn::ModelKind::kInverse}) {
+        learn::TrainConfig tc = learn::defaultTrainConfig(kind, setting);
+        tc.epochs = finetune_epochs;
+        tc.early_stop_patience = finetune_epochs + 1;
+        tc.seed = seed;
+        auto& m = kind == learn::ModelKind::kForward ? tuned.forward : tuned.inverse;
+        const learn::TrainResult r = learn::fineTune(*m, fit, tc, {{"fault", s.name}});
+        m = std::make_shared<learn::InternalModel>(r.info, r.net);
+      }
+      plan::ReachEvalConfig healthy_eval;
+      healthy_eval.episodes = episodes;
+      healthy_eval.seed = seed;
+      plan::ReachEvalConfig faulty_eval = healthy_eval;
+      for (int id : s.actuators) faulty_eval.faults.push_back({id, s.kind, s.scale});
+      struct Condition {
+        const char* name;
+        const plan::ModelSet* models;
+        const plan::ReachEvalConfig* eval;
+      };
+      std::ofstream f(csv, std::ios::app);
+      std::string line;
+      for (const Condition& c : {Condition{"healthy", &healthy, &healthy_eval},
+                                 Condition{"faulty_original", &healthy, &faulty_eval},
+                                 Condition{"faulty_finetuned", &tuned, &faulty_eval}}) {
+        const plan::ReachSummary r =
+            plan::evaluateReach(hand, setting, plan::Method::kModex, pc, *c.models, targets, *c.eval);
+        char buf[256];
+        std::snprintf(buf, sizeof buf, "%s,%s,%s,%s,%d,%.3f,%.2f,%llu", hand.name.c_str(), settingName(setting).c_str(),
+                      s.name.c_str(), c.name, episodes, r.success_rate / 100, 10 * r.reach_error_cm,
+                      static_cast<unsigned long long>(seed));
+        f << buf << "\n";
+        char msg[160];
+        std::snprintf(msg, sizeof msg, " %s %.0f %% (%.1f mm)", c.name, r.success_rate, 10 * r.reach_error_cm);
+        line += msg;
+      }
+      std::printf("reach under faults %s %s %s:%s (%.1f min)\n", hand.name.c_str(), settingName(setting).c_str(),
+                  s.name.c_str(), line.c_str(),
+                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 60);
+      std::fflush(stdout);
+    }
+  }
+  std::printf("eval adaptation --reach: rows in %s\n", csv.c_str());
   return 0;
 }
 

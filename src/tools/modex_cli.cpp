@@ -27,6 +27,7 @@ int benchSandbox(const Args& args);
 int evalInHand(const Args& args, char** argv);
 int evalAdaptation(const Args& args);
 int evalOnlineAdaptation(const Args& args);
+int evalReachUnderFaults(const Args& args);
 
 namespace {
 
@@ -76,10 +77,14 @@ const char* kUsage =
     "                                the paper's adaptation study: error before/after a fault and per fine-tune\n"
     "                                epoch; adaptation.csv, resumable per scenario\n"
     "  eval adaptation --online [--hand allegro] [--setting quasi_static] [--fatigue 0.6,0.4] [--broken A,B]\n"
-    "        [--targets 300] [--fault-after 100] [--block 25] [--steps 3] [--finetune-epochs 30]\n"
+    "        [--targets 400] [--fault-after 150] [--block 25] [--steps 3] [--calibration-steps 100] [--finetune-epochs 30]\n"
     "        [--finetune-learning-rate 1e-3] [--min-samples 100] [--refit-every 100] [--seed 0] [--out docs/results]\n"
     "                                a stream of targets, a fault after N, with and without online adaptation;\n"
     "                                adaptation_online.csv, resumable per run\n"
+    "  eval adaptation --reach [--hand allegro,shadow,myohand] [--setting S] [--episodes 50] [--fatigue ..]\n"
+    "        [--broken A,B] [--finetune-samples 1000] [--finetune-epochs 30] [--threads 2] [--out docs/results]\n"
+    "                                reach success healthy / faulty with the original models / faulty after\n"
+    "                                fine-tuning; adaptation_reach.csv, resumable per scenario\n"
     "  eval ablation [--hand myohand] [--setting S] [--methods modex,fm_cem,sim_cem] [--episodes 30] [--threads T]\n"
     "                                reach error against planning samples and CEM iterations\n"
     "  gesture [--hand allegro] [--names ok,scissors|all] [--forward fm.modex --inverse im.modex | --transitions N]\n"
@@ -196,7 +201,9 @@ int main(int argc, char** argv) {
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "ablation") return evalAblation(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "inhand") return evalInHand(args, argv);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "adaptation") {
-      return args.get("online", "false") == "true" ? evalOnlineAdaptation(args) : evalAdaptation(args);
+      if (args.get("online", "false") == "true") return evalOnlineAdaptation(args);
+      if (args.get("reach", "false") == "true") return evalReachUnderFaults(args);
+      return evalAdaptation(args);
     }
     std::fprintf(stderr, "modex: unknown subcommand '%s'\n%s", cmd.c_str(), kUsage);
     return 2;

@@ -29,10 +29,17 @@ struct ReachSummary {
   std::vector<ReachEpisode> per_episode;
 };
 
+struct ActuatorFault {
+  int actuator = 0;  // index into the hand's actuators
+  FaultKind kind = FaultKind::kNone;
+  double scale = 1.0;  // fatigue: the command's factor
+};
+
 struct ReachEvalConfig {
   int episodes = 100;
   int max_steps = 0;     // 0: 1 quasi-static (single step), 50 sequential (an exploration episode)
   std::uint64_t seed = 0;
+  std::vector<ActuatorFault> faults;  // on the simulated hand for every episode (the adaptation study)
 };
 
 // Targets: `count` next states picked (seeded) from held-out exploration data.
