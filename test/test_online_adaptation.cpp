@@ -277,6 +277,16 @@ TEST(OnlineAdaptation, BadInputIsRefusedNamingIt) {
   HandDescription other = h.hand;
   other.name = "shadow";
   EXPECT_THROW(plan::OnlineAdapter(other, Setting::kQuasiStatic, models, cfg), Error);
+  // fine-tuning data of another setting (another step length) are refused, naming both
+  TransitionSet sequential = h.sample(100, 3);
+  sequential.setting = Setting::kSequential;
+  try {
+    learn::fineTune(*models.forward, sequential, learn::defaultTrainConfig(learn::ModelKind::kForward, Setting::kQuasiStatic));
+    ADD_FAILURE() << "sequential data accepted to fine-tune a quasi-static model";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("sequential transitions; the model was trained on quasi_static"),
+              std::string::npos) << e.what();
+  }
 }
 
 // The planner takes other models between steps, and refuses ones that do not fit,

@@ -456,6 +456,10 @@ TrainResult fineTune(InternalModel& model, const TransitionSet& data, const Trai
   if (data.hand != src.hand || data.state_dim != src.state_dim || data.action_dim != src.action_dim) {
     throw Error("fine-tuning data (hand '" + data.hand + "') do not match the model (hand '" + src.hand + "')");
   }
+  if (data.setting != src.setting) {
+    throw Error("fine-tuning data are " + settingName(data.setting) + " transitions; the model was trained on " +
+                settingName(src.setting) + " ones (another step length: refused)");
+  }
   TrainConfig cfg = config;
   cfg.kind = src.kind;
   cfg.hidden = src.hidden;

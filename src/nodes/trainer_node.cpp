@@ -459,7 +459,13 @@ class TrainerNode {
       res.error_after = after.mse_m2;
       res.message = "wrote " + req.output + ": held-out error " + number(before.mse_m2) + " -> " + number(after.mse_m2) +
                     (cancel_.load() ? " (cancelled after epoch " + std::to_string(r.epochs_run) + ")" : "");
-      ROS_INFO("trainer_node: %s", res.message.c_str());
+      if (after.mse_m2 >= before.mse_m2) {
+        // written as asked, but said plainly: a planner should not take this model
+        res.message += "; WARNING: the fine-tuned model predicts the held-out data worse than the original";
+        ROS_WARN("trainer_node: %s", res.message.c_str());
+      } else {
+        ROS_INFO("trainer_node: %s", res.message.c_str());
+      }
     } catch (const std::exception& e) {
       res.message = e.what();
       ROS_ERROR("trainer_node: fine-tuning failed: %s", e.what());
