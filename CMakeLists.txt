@@ -24,7 +24,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(SECCOMP REQUIRED IMPORTED_TARGET libseccomp)  # the cost sandbox's system-call filter
 
 add_message_files(FILES HandState.msg HandCommand.msg Transition.msg TrainProgress.msg ObjectState.msg
-  InHandObjectState.msg AdaptationStatus.msg)
+  InHandObjectState.msg AdaptationStatus.msg RealtimeStatus.msg)
 add_service_files(FILES GetHandInfo.srv ResetHand.srv StepHand.srv SetActuatorFault.srv
   TrainModel.srv FineTuneModel.srv PlanReach.srv Reach.srv Gesture.srv SetInHandGoal.srv Reorient.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs)
@@ -77,7 +77,8 @@ add_library(modex_plan
   src/plan/inhand_study.cpp
   src/plan/adaptation_study.cpp
   src/plan/online_adaptation.cpp
-  src/plan/online_study.cpp)
+  src/plan/online_study.cpp
+  src/plan/realtime_mpc.cpp)
 target_include_directories(modex_plan PUBLIC include)
 target_link_libraries(modex_plan PUBLIC modex_learn ${CMAKE_DL_LIBS})
 target_compile_options(modex_plan PRIVATE -Wall)
@@ -195,6 +196,8 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_adaptation modex_plan gtest_main)
   catkin_add_gtest(test_online_adaptation test/test_online_adaptation.cpp)
   target_link_libraries(test_online_adaptation modex_plan gtest_main)
+  catkin_add_gtest(test_realtime_mpc test/test_realtime_mpc.cpp)
+  target_link_libraries(test_realtime_mpc modex_plan gtest_main)
   catkin_add_gtest(test_plan test/test_plan.cpp)
   target_link_libraries(test_plan modex_plan gtest_main)
   target_compile_definitions(test_plan PRIVATE MODEX_CLI="$<TARGET_FILE:modex_cli>")
@@ -244,6 +247,8 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_planner_node modex_ros modex_plan modex_gesture ${GTEST_LIBRARIES})
   add_rostest_gtest(test_online_adaptation_node test/online_adaptation.test test/test_online_adaptation_node.cpp)
   target_link_libraries(test_online_adaptation_node modex_ros modex_plan ${GTEST_LIBRARIES})
+  add_rostest_gtest(test_realtime_planner_node test/realtime_planner.test test/test_realtime_planner_node.cpp)
+  target_link_libraries(test_realtime_planner_node modex_ros modex_plan ${GTEST_LIBRARIES})
   add_rostest_gtest(test_pipeline test/pipeline.test test/test_pipeline.cpp)
   target_link_libraries(test_pipeline modex_ros modex_learn ${GTEST_LIBRARIES})
   # every service of the sim hand, trainer and planner under generated bad requests

@@ -1,6 +1,9 @@
 <!-- A simulated hand and the internal-model planner:
      roslaunch modex reach.launch hand:=allegro setting:=quasi_static forward:=/tmp/f.modex inverse:=/tmp/i.modex
      rosservice call /planner/reach "{target: [...], method: modex}"
+     Real time (the hand on its own clock, MPC as MuJoCo MPC runs it): mode:=realtime
+       roslaunch modex reach.launch hand:=myohand setting:=sequential mode:=realtime forward:=... inverse:=...
+       rostopic echo /planner/realtime      (deadline misses, plan age, replans per second)
      Gestures (quasi-static models): rosservice call /planner/gesture "{name: ok}"
      or, with an LLM:  roslaunch ... llm_url:=http://127.0.0.1:8080/v1 llm_model:=qwen2.5-coder
                        rosservice call /planner/gesture "{text: 'peace sign', save_as: peace}" -->
@@ -11,6 +14,9 @@
   <arg name="forward" default=""/>
   <arg name="inverse" default=""/>
   <arg name="mode" default="lockstep"/>
+  <!-- the planner: sync (plan, execute one step, plan again) or realtime (plan::reachRealtime);
+       default: realtime for a realtime hand, sync in lockstep -->
+  <arg name="planner_mode" default="$(eval 'realtime' if arg('mode') == 'realtime' else 'sync')"/>
   <arg name="rviz" default="false"/>
   <!-- the planner's threads (the sample batch split across them); empty: all cores -->
   <arg name="threads" default=""/>
@@ -21,10 +27,12 @@
   <include file="$(find modex)/launch/sim.launch">
     <arg name="hand" value="$(arg hand)"/>
     <arg name="mode" value="$(arg mode)"/>
+    <arg name="setting" value="$(arg setting)"/>
     <arg name="rviz" value="$(arg rviz)"/>
   </include>
   <node name="planner" pkg="modex" type="planner_node" output="screen">
     <param name="setting" value="$(arg setting)"/>
+    <param name="mode" value="$(arg planner_mode)"/>
     <param name="method" value="$(arg method)"/>
     <param name="forward_model" value="$(arg forward)"/>
     <param name="inverse_model" value="$(arg inverse)"/>

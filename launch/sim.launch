@@ -5,6 +5,8 @@
   <arg name="hand" default="allegro"/>
   <arg name="rviz" default="true"/>
   <arg name="mode" default="realtime"/>
+  <!-- realtime: the control step the hand runs at (its skip frames) -->
+  <arg name="setting" default="sequential"/>
   <arg name="real_time_factor" default="1.0"/>
   <arg name="seed" default="0"/>
   <group ns="hand">
@@ -13,6 +15,7 @@
       <param name="hand" value="$(arg hand)"/>
       <param name="package_root" value="$(find modex)"/>
       <param name="mode" value="$(arg mode)"/>
+      <param name="setting" value="$(arg setting)"/>
       <param name="real_time_factor" value="$(arg real_time_factor)"/>
       <param name="seed" value="$(arg seed)"/>
     </node>

@@ -17,6 +17,14 @@
 // `command` and waits for a fresh `state`. Models: ~forward_model and
 // ~inverse_model (files), loaded on first use and again whenever the
 // parameters change; each is checked against the hand's get_info.
+// ~mode (sync | realtime, default sync): sync plans, executes one step (lockstep
+// `step`, or `command` and a control period's wait) and plans again; realtime runs
+// ~reach as MuJoCo MPC does (plan::reachRealtime): a control thread sends the latest
+// plan's action every control period while the planner replans from the latest
+// state as fast as it can, for a hand on its own clock (sim_hand_node ~mode
+// realtime, a real hand); ~realtime (modex/RealtimeStatus) and /diagnostics report
+// deadline misses, plan age and replans per second. States older than
+// ~realtime_max_state_age (s, default 0.5) are never planned from.
 // ~adapt (default false): online adaptation during ~reach (adaptation_monitor.h):
 // each executed step's residual against the forward model, a fault declared when
 // it stays above a threshold learned from healthy steps, fine-tunes in the
@@ -45,7 +53,10 @@
 #include "modex/gesture/gesture_planner.h"
 #include "modex/gesture/llm_client.h"
 #include "modex/plan/parallel.h"
+#include "modex/plan/realtime_mpc.h"
 #include "modex/plan/reach_planner.h"
+#include "modex/RealtimeStatus.h"
+#include <diagnostic_msgs/DiagnosticArray.h>
 #include "modex/ros/conversions.h"
 #include "adaptation_monitor.h"
 #include "reorient_service.h"
@@ -53,7 +64,7 @@
 namespace modex {
 
 // The hand as MPC sees it, through topics and services.
-class RosHand : public plan::HandEnvironment {
+class RosHand : public plan::HandEnvironment, public plan::RealtimeHand {
  public:
   RosHand(ros::NodeHandle& hand_nh, const modex::GetHandInfo::Response& info, Setting setting)
       : info_(info), setting_(setting) {
@@ -63,6 +74,28 @@ class RosHand : public plan::HandEnvironment {
   }
 
   void setSetting(Setting s) { setting_ = s; }
+
+  // Real-time MPC: the latest state as it arrived (steady clock), and commands without waiting.
+  bool latestState(torch::Tensor* state, double* stamp) override {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (received_ <= 0 || latest_.fingertips.size() * 3 != static_cast<size_t>(info_.state_dim)) return false;
+    const Eigen::VectorXd v = ros_bridge::fingertipVector(latest_);
+    std::vector<float> f(v.data(), v.data() + v.size());
+    *state = torch::tensor(f);
+    *stamp = received_;
+    return true;
+  }
+  void send(const torch::Tensor& action) override {
+    const torch::Tensor a = action.to(torch::kFloat64).contiguous();
+    modex::HandCommand cmd;
+    cmd.header.stamp = ros::Time::now();
+    cmd.action.assign(a.data_ptr<double>(), a.data_ptr<double>() + a.numel());
+    for (double& x : cmd.action) {
+      if (!std::isfinite(x)) return;  // never sent: the hand holds its last command
+      x = std::clamp(x, -1.0, 1.0);
+    }
+    command_pub_.publish(cmd);
+  }
   double controlPeriod() const {
     return (setting_ == Setting::kQuasiStatic ? info_.skip_frames_quasi_static : info_.skip_frames_sequential) *
            info_.timestep;
@@ -117,6 +150,7 @@ class RosHand : public plan::HandEnvironment {
     std::lock_guard<std::mutex> lock(mutex_);
     latest_ = *msg;
     fresh_ = true;
+    received_ = plan::steadySeconds();
   }
 
   modex::GetHandInfo::Response info_;
@@ -124,6 +158,7 @@ class RosHand : public plan::HandEnvironment {
   std::mutex mutex_;
   modex::HandState latest_;
   bool fresh_ = false;
+  double received_ = 0;  // steady clock, when latest_ arrived
   ros::Subscriber state_sub_;
   ros::Publisher command_pub_;
   ros::ServiceClient step_client_;
@@ -137,6 +172,10 @@ class PlannerNode {
     const std::string hand_ns = pnh.param<std::string>("hand_namespace", "hand");
     hand_nh_ = ros::NodeHandle(hand_ns);
     setting_ = parseSetting(pnh.param<std::string>("setting", "quasi_static"));
+    mode_ = pnh.param<std::string>("mode", "sync");
+    if (mode_ != "sync" && mode_ != "realtime") {
+      throw Error("parameter ~mode is " + quotedValue(mode_) + " (expected sync or realtime)");
+    }
     ros::ServiceClient info = hand_nh_.serviceClient<modex::GetHandInfo>("get_info");
     modex::GetHandInfo srv;
     if (!info.waitForExistence(ros::Duration(pnh.param("wait_for_hand", 30.0))) || !info.call(srv)) {
@@ -160,15 +199,17 @@ class PlannerNode {
     max_model_bytes_ = static_cast<std::uintmax_t>(model_gib * (1ull << 30));
     env_ = std::make_unique<RosHand>(hand_nh_, info_, setting_);
     markers_ = pnh.advertise<visualization_msgs::MarkerArray>("markers", 1, true);
+    realtime_pub_ = pnh.advertise<modex::RealtimeStatus>("realtime", 10);
+    diagnostics_pub_ = pnh.advertise<diagnostic_msgs::DiagnosticArray>("/diagnostics", 10);
     startSandbox();
     services_.push_back(pnh.advertiseService("plan", &PlannerNode::onPlan, this));
     services_.push_back(pnh.advertiseService("reach", &PlannerNode::onReach, this));
     services_.push_back(pnh.advertiseService("stop", &PlannerNode::onStop, this));
     services_.push_back(pnh.advertiseService("gesture", &PlannerNode::onGesture, this));
     reorient_ = std::make_unique<ReorientService>(pnh, hand_nh_, &stop_, &busy_);
-    ROS_INFO("planner_node: hand '%s' (%d fingertips, %d actions), %s setting, %d planner threads (%s)",
-             hand_.name.c_str(), hand_.state_dim / 3, hand_.action_dim, settingName(setting_).c_str(), threads_,
-             plan::mathThreadsDescription().c_str());
+    ROS_INFO("planner_node: hand '%s' (%d fingertips, %d actions), %s setting, %s MPC, %d planner threads (%s)",
+             hand_.name.c_str(), hand_.state_dim / 3, hand_.action_dim, settingName(setting_).c_str(), mode_.c_str(),
+             threads_, plan::mathThreadsDescription().c_str());
   }
 
  private:
@@ -425,6 +466,69 @@ class PlannerNode {
     }
   }
 
+  // ~reach with ~mode realtime: plan::reachRealtime against the hand's own clock.
+  void reachRealtime(plan::ReachPlanner& planner, const torch::Tensor& target, int max_steps, double timeout,
+                     modex::Reach::Response& res) {
+    if (pnh_.param("adapt", false)) {
+      ROS_WARN_ONCE("planner_node: ~adapt works with ~mode sync only; real-time reaches are not adapted to");
+    }
+    plan::RealtimeConfig rc;
+    rc.control_period_s = env_->controlPeriod();
+    rc.max_steps = max_steps;
+    rc.timeout_s = timeout;
+    rc.max_state_age_s = pnh_.param("realtime_max_state_age", rc.max_state_age_s);
+    auto report = [&](const plan::RealtimeStats& s) {
+      modex::RealtimeStatus m;
+      m.header.stamp = ros::Time::now();
+      m.commands = s.commands;
+      m.deadline_misses = s.deadline_misses;
+      m.replans = s.replans;
+      m.replans_per_s = s.replans_per_s;
+      m.median_plan_ms = s.median_plan_ms;
+      m.median_plan_age_ms = s.median_plan_age_ms;
+      m.max_plan_age_ms = s.max_plan_age_ms;
+      m.max_lateness_ms = s.max_lateness_ms;
+      m.control_period_ms = 1000 * rc.control_period_s;
+      realtime_pub_.publish(m);
+      diagnostic_msgs::DiagnosticStatus d;
+      d.name = "planner: realtime MPC";
+      d.hardware_id = hand_.name;
+      const bool late = s.commands > 0 && s.deadline_misses * 20 > s.commands;  // over 5 % of commands late
+      d.level = late ? diagnostic_msgs::DiagnosticStatus::WARN : diagnostic_msgs::DiagnosticStatus::OK;
+      d.message = late ? "commands miss their deadlines" : "on time";
+      for (const auto& [k, v] : std::vector<std::pair<std::string, double>>{
+               {"commands", s.commands}, {"deadline_misses", s.deadline_misses}, {"replans_per_s", s.replans_per_s},
+               {"median_plan_ms", s.median_plan_ms}, {"median_plan_age_ms", s.median_plan_age_ms},
+               {"max_lateness_ms", s.max_lateness_ms}}) {
+        diagnostic_msgs::KeyValue kv;
+        kv.key = k;
+        kv.value = std::to_string(v);
+        d.values.push_back(kv);
+      }
+      diagnostic_msgs::DiagnosticArray a;
+      a.header.stamp = m.header.stamp;
+      a.status.push_back(d);
+      diagnostics_pub_.publish(a);
+      if (!ros::ok()) stop_ = true;
+    };
+    const plan::RealtimeResult r =
+        plan::reachRealtime(planner, *env_, target, hand_.success_threshold_m, rc, &stop_, report);
+    if (!std::isfinite(r.final_error_m)) throw Error("the final error is not finite");
+    res.success = true;
+    res.reached = r.success;
+    res.final_error_m = r.final_error_m;
+    res.steps = static_cast<int>(r.stats.commands);
+    res.step_ms = {r.stats.median_plan_ms};
+    char buf[320];
+    std::snprintf(buf, sizeof buf,
+                  "%s (realtime) after %ld commands, error %.2f cm; %ld replans (%.1f/s, median %.1f ms), plan age "
+                  "median %.0f ms, %ld deadline misses",
+                  r.ended.c_str(), r.stats.commands, 100 * r.final_error_m, r.stats.replans, r.stats.replans_per_s,
+                  r.stats.median_plan_ms, r.stats.median_plan_age_ms, r.stats.deadline_misses);
+    res.message = buf;
+    ROS_INFO("planner_node: reach %s", res.message.c_str());
+  }
+
   bool onPlan(modex::PlanReach::Request& req, modex::PlanReach::Response& res) {
     res.success = false;
     try {
@@ -490,6 +594,10 @@ class PlannerNode {
                                         : pnh_.param("max_steps", setting_ == Setting::kQuasiStatic ? 1 : 50);
       mpc.success_threshold_m = hand_.success_threshold_m;
       const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(req.timeout > 0 ? req.timeout : 1e9);
+      if (mode_ == "realtime") {
+        reachRealtime(planner, target, mpc.max_steps, req.timeout, res);
+        return true;
+      }
       std::atomic<bool> stop_or_timeout{false};
       AdaptationMonitor* monitor = adaptation();
       const int episode = reach_episode_++;
@@ -707,6 +815,8 @@ class PlannerNode {
   std::string sandbox_problem_;
   std::unique_ptr<ReorientService> reorient_;
   std::unique_ptr<AdaptationMonitor> adaptation_;  // while ~adapt is true
+  std::string mode_ = "sync";                      // ~mode: sync | realtime
+  ros::Publisher realtime_pub_, diagnostics_pub_;
   int reach_episode_ = 0;                          // each reach is an episode of the adaptation's data
   ros::Publisher markers_;
   std::vector<ros::ServiceServer> services_;

@@ -67,6 +67,12 @@ void ReachPlanner::replaceModels(const ModelSet& models) {
   sim_ = sim;
 }
 
+void ReachPlanner::shiftWarmStart(int steps) {
+  for (int i = 0; i < steps; ++i) optimizer_->shift();
+}
+
+void ReachPlanner::resetWarmStart() { optimizer_->resetMemory(); }
+
 PlanResult ReachPlanner::plan(const torch::Tensor& state, const torch::Tensor& target, const SimHand* simulator) {
   if (sim_) {
     if (!simulator) throw Error("sim_cem plans only against a simulated hand");

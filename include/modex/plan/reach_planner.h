@@ -70,6 +70,10 @@ class ReachPlanner {
   // Plans with other models of the same hand and setting from the next step on
   // (online adaptation); the optimiser keeps its warm start. Checked as in the constructor.
   void replaceModels(const ModelSet& models);
+  // Warm start by hand, for MPC loops other than reach(): `steps` control steps have
+  // passed since the last plan (each shifts the kept solution by one), or start afresh.
+  void shiftWarmStart(int steps);
+  void resetWarmStart();
   Method method() const { return method_; }
   const PlannerConfig& config() const { return config_; }
   Dynamics& dynamics() { return *dynamics_; }
