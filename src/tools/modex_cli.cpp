@@ -28,6 +28,7 @@ int evalInHand(const Args& args, char** argv);
 int evalAdaptation(const Args& args);
 int evalOnlineAdaptation(const Args& args);
 int evalReachUnderFaults(const Args& args);
+int evalRealtime(const Args& args);
 
 namespace {
 
@@ -85,6 +86,9 @@ const char* kUsage =
     "        [--broken A,B] [--finetune-samples 1000] [--finetune-epochs 30] [--threads 2] [--out docs/results]\n"
     "                                reach success healthy / faulty with the original models / faulty after\n"
     "                                fine-tuning; adaptation_reach.csv, resumable per scenario\n"
+    "  eval realtime [--hand myohand] [--setting sequential] [--forward F --inverse I] [--episodes 30]\n"
+    "        [--max-steps 50] [--real-time-factor 1] [--samples N] [--iterations K] [--threads T] [--out docs/results]\n"
+    "                                reaching in real time (the hand on its own clock) beside lockstep; realtime.csv\n"
     "  eval ablation [--hand myohand] [--setting S] [--methods modex,fm_cem,sim_cem] [--episodes 30] [--threads T]\n"
     "                                reach error against planning samples and CEM iterations\n"
     "  gesture [--hand allegro] [--names ok,scissors|all] [--forward fm.modex --inverse im.modex | --transitions N]\n"
@@ -199,6 +203,7 @@ int main(int argc, char** argv) {
     if (cmd == "gesture") return gestureCommand(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "reach") return evalReach(args, argv);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "ablation") return evalAblation(args);
+    if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "realtime") return evalRealtime(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "inhand") return evalInHand(args, argv);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "adaptation") {
       if (args.get("online", "false") == "true") return evalOnlineAdaptation(args);
