@@ -17,6 +17,7 @@
 #include "modex/Reach.h"
 #include "modex/SetActuatorFault.h"
 #include "modex/learn/internal_model.h"
+#include "planner_model_params.h"
 #include "small_models.h"
 
 using namespace modex;
@@ -211,13 +212,7 @@ int main(int argc, char** argv) {
   fs::create_directories(g_dir);
   auto small = modex::testing::trainSmallAllegroModels();
   g_targets = small.targets;
-  for (auto& [kind, model] : {std::make_pair(learn::ModelKind::kForward, small.models.forward),
-                              std::make_pair(learn::ModelKind::kInverse, small.models.inverse)}) {
-    const std::string path = (g_dir / (learn::modelKindName(kind) + ".modex")).string();
-    learn::ModelInfo info = model->info();
-    learn::saveModel(path, info, model->net());
-    ros::param::set(std::string("/planner/") + learn::modelKindName(kind) + "_model", path);
-  }
+  modex::testing::giveModelsToPlanners(small.models, g_dir, {"/planner"});
   ros::param::set("/planner/adapt_output_dir", (g_dir / "adapted").string());
   ros::service::waitForService("/planner/reach", ros::Duration(60));
   const int rc = RUN_ALL_TESTS();

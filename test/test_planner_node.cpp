@@ -22,6 +22,7 @@
 #include "modex/gesture/script_cost.h"
 #include "modex/learn/trainer.h"
 #include "modex/plan/reach_eval.h"
+#include "planner_model_params.h"
 #include "small_models.h"
 
 using namespace modex;
@@ -403,14 +404,7 @@ int main(int argc, char** argv) {
   fs::create_directories(dir);
   auto small = modex::testing::trainSmallAllegroModels();
   g_targets = small.targets;
-  for (auto& [kind, model] : {std::make_pair(learn::ModelKind::kForward, small.models.forward),
-                              std::make_pair(learn::ModelKind::kInverse, small.models.inverse)}) {
-    const std::string path = (dir / (learn::modelKindName(kind) + ".modex")).string();
-    learn::ModelInfo info = model->info();
-    learn::saveModel(path, info, model->net());
-    ros::param::set(std::string("/planner/") + learn::modelKindName(kind) + "_model", path);
-    ros::param::set(std::string("/planner_stalled/") + learn::modelKindName(kind) + "_model", path);
-  }
+  modex::testing::giveModelsToPlanners(small.models, dir, {"/planner", "/planner_stalled"});
   g_dir = dir;
   ros::service::waitForService("/planner/reach", ros::Duration(60));
   ros::service::waitForService("/planner_stalled/reach", ros::Duration(60));

@@ -14,6 +14,7 @@
 #include "modex/HandCommand.h"
 #include "modex/RealtimeStatus.h"
 #include "modex/Reach.h"
+#include "planner_model_params.h"
 #include "small_models.h"
 
 using namespace modex;
@@ -104,13 +105,7 @@ int main(int argc, char** argv) {
   fs::create_directories(dir);
   auto small = modex::testing::trainSmallAllegroModels();
   g_targets = small.targets;
-  for (auto& [kind, model] : {std::make_pair(learn::ModelKind::kForward, small.models.forward),
-                              std::make_pair(learn::ModelKind::kInverse, small.models.inverse)}) {
-    const std::string path = (dir / (learn::modelKindName(kind) + ".modex")).string();
-    learn::ModelInfo info = model->info();
-    learn::saveModel(path, info, model->net());
-    ros::param::set(std::string("/planner/") + learn::modelKindName(kind) + "_model", path);
-  }
+  modex::testing::giveModelsToPlanners(small.models, dir, {"/planner"});
   ros::service::waitForService("/planner/reach", ros::Duration(60));
   const int rc = RUN_ALL_TESTS();
   fs::remove_all(dir);

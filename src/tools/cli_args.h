@@ -1,6 +1,10 @@
-// Tiny argument reader for the modex tool: positional words and --key value pairs.
+// Tiny argument reader for the modex tool: positional words and --key value pairs
+// (and the keys of a resumable study's CSV rows).
 #pragma once
+#include <algorithm>
+#include <fstream>
 #include <map>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -17,6 +21,25 @@ inline std::vector<std::string> splitList(const std::string& s) {
     if (!item.empty()) out.push_back(item);
   }
   return out;
+}
+
+// The rows already in a study's CSV, each as its `columns` joined by '|' (rows with
+// fewer fields are skipped): what a resumed study skips.
+inline std::set<std::string> csvRowKeys(const std::string& csv, const std::vector<size_t>& columns) {
+  std::set<std::string> keys;
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);  // the header
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+    if (f.size() <= *std::max_element(columns.begin(), columns.end())) continue;
+    std::string key;
+    for (size_t i = 0; i < columns.size(); ++i) key += (i ? "|" : "") + f[columns[i]];
+    keys.insert(key);
+  }
+  return keys;
 }
 
 struct Args {

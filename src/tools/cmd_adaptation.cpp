@@ -37,21 +37,6 @@ std::vector<double> numberList(const std::string& s, const std::string& option) 
   return out;
 }
 
-// The scenarios already in the CSV: "hand|setting|scenario|seed".
-std::set<std::string> doneScenarios(const fs::path& csv) {
-  std::set<std::string> done;
-  std::ifstream in(csv);
-  std::string line;
-  std::getline(in, line);
-  while (std::getline(in, line)) {
-    std::vector<std::string> f;
-    std::stringstream ss(line);
-    for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
-    if (f.size() >= 12) done.insert(f[0] + "|" + f[1] + "|" + f[2] + "|" + f[11]);
-  }
-  return done;
-}
-
 // The healthy model of a hand: trained once into <out>/models (not committed), reused after.
 learn::InternalModel healthyModel(const Args& args, const HandDescription& hand, std::shared_ptr<const SimModel> sim,
                                   Setting setting, std::uint64_t seed, const fs::path& out, long* transitions) {
@@ -117,7 +102,7 @@ int evalAdaptation(const Args& args) {
   fs::create_directories(out);
   const fs::path csv = out / "adaptation.csv";
   if (!fs::exists(csv)) std::ofstream(csv) << kAdaptationHeader << "\n";
-  const std::set<std::string> done = doneScenarios(csv);
+  const std::set<std::string> done = csvRowKeys(csv, {0, 1, 2, 11});  // hand|setting|scenario|seed
   for (const HandDescription& hand : descs) {
     auto sim = SimModel::load(hand);
     const auto scenarios = plan::adaptationScenarios(hand, broken, fatigue, group);

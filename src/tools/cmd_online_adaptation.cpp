@@ -27,20 +27,6 @@ const char* kOnlineHeader =
     "hand,setting,scenario,adapt,block,first_target,targets,success,mean_error_mm,steps_end,swaps,phase,"
     "fault_step,declared_step,first_swap_step,seed";
 
-std::set<std::string> doneRuns(const fs::path& csv) {
-  std::set<std::string> done;
-  std::ifstream in(csv);
-  std::string line;
-  std::getline(in, line);
-  while (std::getline(in, line)) {
-    std::vector<std::string> f;
-    std::stringstream ss(line);
-    for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
-    if (f.size() >= 16) done.insert(f[0] + "|" + f[1] + "|" + f[2] + "|" + f[3] + "|" + f[15]);
-  }
-  return done;
-}
-
 // Healthy forward and inverse models: trained once into <out>/models (not committed), reused after.
 plan::ModelSet healthyModels(const Args& args, const HandDescription& hand, std::shared_ptr<const SimModel> sim,
                              Setting setting, std::uint64_t seed, const fs::path& out) {
@@ -115,7 +101,7 @@ int evalOnlineAdaptation(const Args& args) {
   fs::create_directories(out);
   const fs::path csv = out / "adaptation_online.csv";
   if (!fs::exists(csv)) std::ofstream(csv) << kOnlineHeader << "\n";
-  const std::set<std::string> done = doneRuns(csv);
+  const std::set<std::string> done = csvRowKeys(csv, {0, 1, 2, 3, 15});  // hand|setting|scenario|adapt|seed
   for (const HandDescription& hand : descs) {
     auto sim = SimModel::load(hand);
     cfg.planner = plan::PlannerConfig::defaults(setting, hand.name);
@@ -204,18 +190,7 @@ int evalReachUnderFaults(const Args& args) {
   fs::create_directories(out);
   const fs::path csv = out / "adaptation_reach.csv";
   if (!fs::exists(csv)) std::ofstream(csv) << "hand,setting,scenario,condition,episodes,success,error_mm,seed\n";
-  std::set<std::string> done;
-  {
-    std::ifstream in(csv);
-    std::string line;
-    std::getline(in, line);
-    while (std::getline(in, line)) {
-      std::vector<std::string> f;
-      std::stringstream ss(line);
-      for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
-      if (f.size() >= 8) done.insert(f[0] + "|" + f[1] + "|" + f[2] + "|" + f[7]);
-    }
-  }
+  const std::set<std::string> done = csvRowKeys(csv, {0, 1, 2, 7});  // hand|setting|scenario|seed
   for (const HandDescription& hand : descs) {
     auto sim = SimModel::load(hand);
     plan::ModelSet healthy;
