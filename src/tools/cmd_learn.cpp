@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "cli_args.h"
+#include "python_reference.h"
 #include "modex/core/explore.h"
 #include "modex/learn/trainer.h"
 #include "modex/ros/transition_bag.h"
@@ -161,6 +162,19 @@ int benchTrain(const Args& args) {
               nlohmann::json(cfg.hidden).dump().c_str(), cfg.effectiveHorizon(e.setting), cfg.threads, data.size(),
               r.epochs_run, samples / seconds, samples * cfg.effectiveHorizon(e.setting) / seconds,
               r.info.training.value("validation_mse_m2", 0.0));
+  if (args.get("compare-python", "false") == "true" && cfg.kind == learn::ModelKind::kForward) {
+    std::string widths;
+    for (int h : cfg.hidden) widths += (widths.empty() ? "" : ",") + std::to_string(h);
+    const double py = pythonReference("train",
+                                      {{"state", std::to_string(hand.state_dim)},
+                                       {"action", std::to_string(hand.action_dim)},
+                                       {"hidden", widths},
+                                       {"horizon", std::to_string(cfg.effectiveHorizon(e.setting))},
+                                       {"batch", std::to_string(cfg.batch_size)}},
+                                      cfg.threads, "windows_per_s");
+    std::printf("bench train python_threads=%d python_windows_per_s=%.0f cpp_over_python=%.2f\n", cfg.threads, py,
+                samples / seconds / py);
+  }
   return 0;
 }
 

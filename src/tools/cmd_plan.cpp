@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "cli_args.h"
+#include "python_reference.h"
 #include "modex/core/explore.h"
 #include "modex/gesture/gesture_planner.h"
 #include "modex/learn/trainer.h"
@@ -172,6 +173,20 @@ int benchPlan(const Args& args) {
             slow_ms.push_back(slow_cem.plan(s, slow, cost, nullptr).compute_ms);
           }
           std::printf(" naive_ms_per_step=%.2f speedup=%.2f", medianOf(slow_ms), medianOf(slow_ms) / step_ms);
+        }
+        if (args.get("compare-python", "false") == "true" && cem) {
+          std::string widths;
+          for (int h : hidden) widths += (widths.empty() ? "" : ",") + std::to_string(h);
+          const int py_threads = std::max(threads, blas_threads);
+          const double py_ms = pythonReference(
+              "plan",
+              {{"state", std::to_string(hand.state_dim)}, {"action", std::to_string(hand.action_dim)},
+               {"hidden", widths}, {"samples", std::to_string(cfg.samples)}, {"horizon", std::to_string(cfg.horizon)},
+               {"iterations", std::to_string(cfg.iterations)}, {"elites", std::to_string(cfg.elites)},
+               {"beta", std::to_string(cfg.beta)}, {"repeats", std::to_string(repeats)}},
+              py_threads, "ms_per_step");
+          std::printf(" python_threads=%d python_ms_per_step=%.2f python_over_cpp=%.2f", py_threads, py_ms,
+                      py_ms / step_ms);
         }
         std::printf("\n");
         std::fflush(stdout);
