@@ -62,7 +62,7 @@ add_library(modex_learn
   src/learn/trainer.cpp
   src/learn/inhand_model.cpp)
 target_include_directories(modex_learn PUBLIC include)
-target_link_libraries(modex_learn PUBLIC modex_core ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json)
+target_link_libraries(modex_learn PUBLIC modex_core ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 target_compile_options(modex_learn PRIVATE -Wall)
 
 # --- planning: dynamics, costs, optimisers (CEM with the inverse model's prior, RS, BGD), MPC ---

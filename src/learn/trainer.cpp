@@ -1,5 +1,7 @@
 #include "modex/learn/trainer.h"
 
+#include <dlfcn.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -299,6 +301,12 @@ TrainResult runTraining(Mlp net, ModelInfo info, const TransitionSet& all, const
   sortByEpisodeStep(&train_set);
   sortByEpisodeStep(&val_set);
   torch::set_num_threads(cfg.threads);
+  if (cfg.threads > 1) {
+    // torch's threads each call OpenBLAS: OpenBLAS threads of its own on top oversubscribe
+    // the cores (MyoHand sequential at 2 threads: 1,467 windows/s against 5,409 pinned)
+    using SetThreads = void (*)(int);
+    if (auto set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set(1);
+  }
 
   if (info.state_mean.empty()) {  // a fresh model: normalise by the training split
     const auto n = static_cast<int64_t>(train_set.size());

@@ -477,7 +477,17 @@ class PlannerNode {
     rc.max_steps = max_steps;
     rc.timeout_s = timeout;
     rc.max_state_age_s = pnh_.param("realtime_max_state_age", rc.max_state_age_s);
+    bool warned = false;
     auto report = [&](const plan::RealtimeStats& s) {
+      if (!warned && s.replans > 0 && s.median_plan_ms > 1000 * rc.control_period_s) {
+        // accepted, never silently: the commands come from older plans than the hand's rate asks for
+        warned = true;
+        ROS_WARN("planner_node: real-time plans take %.1f ms (median), longer than the %.1f ms control period: "
+                 "each command comes from a plan about %.1f periods old (%.0f ms); plan with fewer ~samples or "
+                 "~iterations, or more ~threads, to keep up",
+                 s.median_plan_ms, 1000 * rc.control_period_s, s.median_plan_age_ms / (1000 * rc.control_period_s),
+                 s.median_plan_age_ms);
+      }
       modex::RealtimeStatus m;
       m.header.stamp = ros::Time::now();
       m.commands = s.commands;

@@ -12,12 +12,13 @@
 namespace modex::cli {
 
 // Runs the reference for `what` (plan | train) with `options` (--key value) on `threads`
-// threads (torch and OpenBLAS alike, so that neither oversubscribes the other) and
+// torch threads and one OpenBLAS thread (both at N oversubscribe the cores: Debian's
+// python3-torch spent 592 ms a MyoHand step so against 88 ms pinned, on a loaded machine) and
 // returns the number after `key=` in its output. Throws modex::Error with the output when it fails.
 inline double pythonReference(const std::string& what, const std::map<std::string, std::string>& options,
                               int threads, const std::string& key) {
   const std::string script = defaultPackageRoot() + "/scripts/bench_python_reference.py";
-  std::string cmd = "OPENBLAS_NUM_THREADS=" + std::to_string(threads) + " OMP_NUM_THREADS=" + std::to_string(threads) +
+  std::string cmd = "OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=" + std::to_string(threads) +
                     " /usr/bin/python3 '" + script + "' " + what + " --threads " + std::to_string(threads);
   for (const auto& [k, v] : options) cmd += " --" + k + " " + v;
   cmd += " 2>&1";
