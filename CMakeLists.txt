@@ -31,7 +31,7 @@ generate_messages(DEPENDENCIES std_msgs geometry_msgs)
 
 catkin_package(
   INCLUDE_DIRS include
-  LIBRARIES modex_core modex_learn modex_plan modex_gesture modex_xhand modex_vision modex_render modex_ros
+  LIBRARIES modex_core modex_learn modex_plan modex_rl modex_gesture modex_xhand modex_vision modex_render modex_ros
   CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs sensor_msgs geometry_msgs
                  visualization_msgs rosgraph_msgs tf2_ros rosbag diagnostic_msgs diagnostic_updater
                  cv_bridge image_transport)
@@ -82,6 +82,17 @@ add_library(modex_plan
 target_include_directories(modex_plan PUBLIC include)
 target_link_libraries(modex_plan PUBLIC modex_learn ${CMAKE_DL_LIBS})
 target_compile_options(modex_plan PRIVATE -Wall)
+
+# --- model-free baselines (issue 17): SAC on libtorch, the reach task as an RL environment, policy files ---
+add_library(modex_rl
+  src/rl/sac.cpp
+  src/rl/sac_run.cpp
+  src/rl/reach_task.cpp
+  src/rl/policy_file.cpp
+  src/rl/synergies.cpp)
+target_include_directories(modex_rl PUBLIC include)
+target_link_libraries(modex_rl PUBLIC modex_plan)
+target_compile_options(modex_rl PRIVATE -Wall)
 
 # --- ROS side: message conversions and bag I/O, shared by the nodes and the tool ---
 add_library(modex_ros src/nodes/ros_conversions.cpp src/ros_io/transition_bag.cpp)
@@ -149,9 +160,9 @@ add_dependencies(modex_gesture modex_cost_sandbox)
 add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp src/tools/cmd_learn.cpp src/tools/cmd_inhand.cpp src/tools/cmd_adaptation.cpp
   src/tools/cmd_online_adaptation.cpp
   src/tools/cmd_realtime.cpp
-  src/tools/cmd_plan.cpp src/tools/cmd_eval.cpp src/tools/cmd_gesture.cpp)
+  src/tools/cmd_plan.cpp src/tools/cmd_eval.cpp src/tools/cmd_gesture.cpp src/tools/cmd_rl.cpp)
 set_target_properties(modex_cli PROPERTIES OUTPUT_NAME modex)
-target_link_libraries(modex_cli modex_ros modex_plan modex_gesture)
+target_link_libraries(modex_cli modex_ros modex_plan modex_rl modex_gesture)
 
 foreach(node sim_hand_node random_driver_node explorer_node transition_markers_node)
   add_executable(${node} src/nodes/${node}.cpp)
@@ -199,6 +210,8 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_online_adaptation modex_plan gtest_main)
   catkin_add_gtest(test_realtime_mpc test/test_realtime_mpc.cpp)
   target_link_libraries(test_realtime_mpc modex_plan gtest_main)
+  catkin_add_gtest(test_rl test/test_rl.cpp)
+  target_link_libraries(test_rl modex_rl gtest_main)
   catkin_add_gtest(test_plan test/test_plan.cpp)
   target_link_libraries(test_plan modex_plan gtest_main)
   target_compile_definitions(test_plan PRIVATE MODEX_CLI="$<TARGET_FILE:modex_cli>")

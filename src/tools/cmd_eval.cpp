@@ -17,6 +17,7 @@
 
 #include "child_runs.h"
 #include "cli_args.h"
+#include "model_free_cell.h"
 #include "modex/core/explore.h"
 #include "modex/learn/trainer.h"
 #include "modex/plan/parallel.h"
@@ -79,6 +80,10 @@ const std::map<std::string, PaperCell>& paperTable() {
       {"sequential/fm_cem/shadow", {50, 1.52, "2.4k"}},     {"sequential/fm_cem/myohand", {77, 1.25, "2.4k"}},
       {"sequential/modex/robotiq", {96, 0.51, "1.2k"}},     {"sequential/modex/allegro", {89, 1.16, "1.2k"}},
       {"sequential/modex/shadow", {56, 1.48, "1.2k"}},      {"sequential/modex/myohand", {88, 1.18, "1.8k"}},
+      {"sequential/sac/robotiq", {89, 0.74, "-"}},          {"sequential/sac/allegro", {50, 1.52, "-"}},
+      {"sequential/sac/shadow", {38, 1.65, "-"}},           {"sequential/sac/myohand", {62, 1.52, "-"}},
+      {"sequential/sar/robotiq", {8, 2.03, "-"}},           {"sequential/sar/allegro", {0, 2.44, "-"}},
+      {"sequential/sar/shadow", {2, 2.38, "-"}},            {"sequential/sar/myohand", {0, 2.54, "-"}},
   };
   return t;
 }
@@ -123,9 +128,12 @@ int runGroup(const Args& args, const std::string& hand_name, Setting setting, co
   e.transitions = std::max(1000, transitions / 10);
   const TransitionSet held_out = explore(sim, e);
 
+  bool model_based = false;
+  for (const auto& m : pending) model_based = model_based || !isModelFreeMethod(m);
   plan::ModelSet models;
   models.simulator = sim;
   for (auto kind : {learn::ModelKind::kForward, learn::ModelKind::kInverse}) {
+    if (!model_based) break;  // SAC and SAR need no forward or inverse model
     const fs::path path = out / "models" / (tag + "_" + learn::modelKindName(kind) + ".modex");
     std::shared_ptr<learn::InternalModel> model;
     if (fs::exists(path)) {
@@ -171,6 +179,23 @@ int runGroup(const Args& args, const std::string& hand_name, Setting setting, co
   std::ofstream csv(cells, std::ios::app);
   if (fresh) csv << kCsvHeader << "\n";
   for (const auto& name : pending) {
+    if (isModelFreeMethod(name)) {
+      if (qs) {  // as the paper: model-free methods do not succeed in one step
+        std::printf("[%s] %s: no quasi-static cell for model-free methods (the paper excludes them)\n", tag.c_str(),
+                    name.c_str());
+        continue;
+      }
+      const ModelFreeCellResult r = runModelFreeCell(args, hand, sim, setting, data, targets, name, out);
+      char row[512];
+      std::snprintf(row, sizeof(row), "%s,%s,%s,%.1f,%.3f,%d,%.2f,%ld,%d,%.3f", hand_name.c_str(),
+                    settingName(setting).c_str(), name.c_str(), r.summary.success_rate, r.summary.reach_error_cm, 0,
+                    r.summary.ms_per_step, r.train_transitions, r.summary.episodes, r.summary.authors_error_cm);
+      csv << row << "\n";
+      csv.flush();
+      std::printf("[%s] cell %s\n", tag.c_str(), row);
+      std::fflush(stdout);
+      continue;
+    }
     const plan::Method method = plan::parseMethod(name);
     plan::ReachEvalConfig eval;
     // the slow cells (MuJoCo as the model; 50k-sample shooting; BGD's 100 gradient steps) get fewer episodes
@@ -213,9 +238,10 @@ void writeReport(const fs::path& out) {
     while (std::getline(in, line)) rows.push_back(splitList(line));
   }
   const std::vector<std::string> hands = {"robotiq", "allegro", "shadow", "myohand"},
-                                 methods = {"fm_rs", "fm_bgd", "fm_cem", "modex", "sim_cem"};
-  const std::map<std::string, std::string> label = {{"fm_rs", "FM+RS"},   {"fm_bgd", "FM+BGD"}, {"fm_cem", "FM+CEM"},
-                                                    {"modex", "MoDex"},   {"sim_cem", "SIM+CEM"}};
+                                 methods = {"sac", "sar", "fm_rs", "fm_bgd", "fm_cem", "modex", "sim_cem"};
+  const std::map<std::string, std::string> label = {{"fm_rs", "FM+RS"}, {"fm_bgd", "FM+BGD"}, {"fm_cem", "FM+CEM"},
+                                                    {"modex", "MoDex"}, {"sim_cem", "SIM+CEM"}, {"sac", "SAC"},
+                                                    {"sar", "SAR"}};
   auto find = [&](const std::string& h, const std::string& s, const std::string& m) -> const std::vector<std::string>* {
     for (const auto& r : rows) {
       if (r.size() >= 10 && r[0] == h && r[1] == s && r[2] == m) return &r;
@@ -247,13 +273,20 @@ void writeReport(const fs::path& out) {
     for (size_t i = 0; i < hands.size(); ++i) md << "---|";
     md << "\n";
     for (const auto& m : methods) {
+      const bool model_free = isModelFreeMethod(m);
+      if (model_free && std::string(s) == "quasi_static") continue;  // the paper excludes them there
       md << "| " << label.at(m) << " |";
       for (const auto& h : hands) {
         const auto* r = find(h, s, m);
         const auto p = paperTable().find(std::string(s) + "/" + m + "/" + h);
         char cell[256];
         if (r) {
-          std::snprintf(cell, sizeof(cell), " %s / %s / %s", (*r)[3].c_str(), (*r)[4].c_str(), (*r)[5].c_str());
+          if (model_free) {  // no planning samples: the transitions it trained on instead
+            std::snprintf(cell, sizeof(cell), " %s / %s / - (%s transitions)", (*r)[3].c_str(), (*r)[4].c_str(),
+                          (*r)[7].c_str());
+          } else {
+            std::snprintf(cell, sizeof(cell), " %s / %s / %s", (*r)[3].c_str(), (*r)[4].c_str(), (*r)[5].c_str());
+          }
         } else {
           std::snprintf(cell, sizeof(cell), " -");
         }
@@ -343,7 +376,9 @@ int evalReach(const Args& args, char** argv) {
   const auto settings = splitList(args.get("settings", "quasi_static,sequential"));
   for (const auto& h : hands) loadHand(h);  // bad input fails before any work
   for (const auto& s : settings) parseSetting(s);
-  for (const auto& m : splitList(args.get("methods", "fm_rs,fm_bgd,fm_cem,modex,sim_cem"))) plan::parseMethod(m);
+  for (const auto& m : splitList(args.get("methods", "fm_rs,fm_bgd,fm_cem,modex,sim_cem"))) {
+    if (!isModelFreeMethod(m)) plan::parseMethod(m);  // unknown names: the error lists the known ones
+  }
   if (args.number("episodes", 100) < 1) throw Error("--episodes must be >= 1");
   if (args.number("jobs", 2) < 1) throw Error("--jobs must be >= 1");
   const int threads = plannerThreads(args);  // bad input fails before any work
