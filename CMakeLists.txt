@@ -89,7 +89,8 @@ add_library(modex_rl
   src/rl/sac_run.cpp
   src/rl/reach_task.cpp
   src/rl/policy_file.cpp
-  src/rl/synergies.cpp)
+  src/rl/synergies.cpp
+  src/rl/inhand_task.cpp)
 target_include_directories(modex_rl PUBLIC include)
 target_link_libraries(modex_rl PUBLIC modex_plan)
 target_compile_options(modex_rl PRIVATE -Wall)

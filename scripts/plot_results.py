@@ -3,7 +3,7 @@
     /usr/bin/python3 scripts/plot_results.py docs/results
   data_volume.csv            -> data_volume.png   (the paper's Fig. 4(a))
   ablation_budget_*.csv      -> ablation_budget_*.png (Fig. 4(b) and the appendix)
-  reach.csv                  -> data_consumption.png (training transitions per method and success)
+  reach.csv, rl_curves/      -> data_consumption.png (success against training transitions, per hand)
   inhand.csv                 -> inhand_<task>.png (success against transitions, log axis, the paper's points)
 """
 import csv
@@ -67,23 +67,45 @@ def budget(out):
 
 
 def consumption(out):
+    """Per hand, sequential setting: success against the transitions trained on (log axis).
+    SAC and SAR as learning curves (rl_curves/, 20 evaluation episodes a point) ending in their
+    100-episode cell; the model-based methods as points at the data their models saw."""
     path = os.path.join(out, "reach.csv")
     if not os.path.exists(path):
         return
-    r = [x for x in rows(path) if x["method"] in ("modex", "fm_cem", "fm_bgd", "fm_rs")]
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for method, marker in (("modex", "o"), ("fm_cem", "s"), ("fm_bgd", "^"), ("fm_rs", "v")):
-        pts = [(int(x["train_transitions"]), float(x["success_rate"])) for x in r if x["method"] == method]
-        if pts:
-            ax.scatter(*zip(*pts), marker=marker, label=method)
-    ax.set_xscale("log")
-    ax.set_xlabel("training transitions (exploration data the model saw)")
-    ax.set_ylabel("success rate (%)")
-    ax.set_title("Data consumption of the model-based methods (all hands, both settings)")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
+    r = [x for x in rows(path) if x["setting"] == "sequential"]
+    hands = ["robotiq", "allegro", "shadow", "myohand"]
+    fig, axes = plt.subplots(1, 4, figsize=(16, 3.8), sharey=True)
+    styles = {"modex": ("o", "C0"), "fm_cem": ("s", "C1"), "fm_bgd": ("^", "C2"), "fm_rs": ("v", "C3"),
+              "sac": ("D", "C4"), "sar": ("X", "C5")}
+    for ax, hand in zip(axes, hands):
+        for method in ("sac", "sar"):
+            curve = os.path.join(out, "rl_curves", "%s_sequential_%s.csv" % (hand, method))
+            if os.path.exists(curve):
+                c = rows(curve)
+                pts = [(int(x["steps"]), float(x["success_rate"])) for x in c if int(x["steps"]) > 0]
+                ax.plot(*zip(*pts), color=styles[method][1], alpha=0.7, label="%s curve" % method.upper())
+        for method, (marker, color) in styles.items():
+            pts = [(int(x["train_transitions"]), float(x["success_rate"])) for x in r
+                   if x["hand"] == hand and x["method"] == method]
+            if pts:
+                ax.scatter(*zip(*pts), marker=marker, color=color, s=45, zorder=3, label=method)
+        ax.set_xscale("log")
+        ax.set_ylim(-3, 103)
+        ax.set_title(hand)
+        ax.set_xlabel("training transitions")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("success rate (%)")
+    seen = {}
+    for ax in axes:
+        for h, l in zip(*ax.get_legend_handles_labels()):
+            seen.setdefault(l, h)
+    if seen:
+        axes[0].legend(list(seen.values()), list(seen.keys()), fontsize=7, loc="lower left")
+    fig.suptitle("Data consumption, sequential reach: model-free learning curves against the model-based methods' data")
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "data_consumption.png"), dpi=120)
+    fig.savefig(os.path.join(out, "data_consumption.png"), dpi=110)
+    plt.close(fig)
 
 
 # The paper's in-hand results as far as they are published (modex-facts.md: the

@@ -1,8 +1,8 @@
-// SAC and the reach task as an RL environment (issue 17, items 1-2): the
-// squashed Gaussian's log-density, the target critics' Polyak step, the replay
-// buffer, SAC learning a small continuous-control task, a run killed and
-// resumed, the reach task's observation, reward and episode ends, the policy
-// file, and bad input.
+// SAC, SAR's synergies and the reach task as an RL environment (issue 17): the
+// squashed Gaussian's log-density, the critic target by hand, the target
+// critics' Polyak step, the replay buffer, SAC learning a 2-d point-reaching
+// task, a run killed and resumed, the reach task's observation, reward and
+// episode ends, the policy file, PCA + ICA recovering a known mixing, and bad input.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -12,6 +12,7 @@
 
 #include "modex/core/error.h"
 #include "modex/core/explore.h"
+#include "modex/rl/inhand_task.h"
 #include "modex/rl/policy_file.h"
 #include "modex/rl/reach_task.h"
 #include "modex/rl/sac_run.h"
@@ -132,6 +133,17 @@ TEST(SquashedGaussian, LogProbabilityIsTheDensityOfTheSquashedAction) {
   EXPECT_GE(checked, 8);
   // the deterministic action is tanh(mean)
   EXPECT_NEAR(actor->deterministic(torch::zeros({1, 1})).item<float>(), std::tanh(0.3f), 1e-6);
+}
+
+TEST(Sac, CriticTargetOnATinyBatch) {
+  // by hand: 1 + 0.9 (min(3, 4) - 0.2 (-1)) = 3.88; terminal: -2; 0.5 + 0.9 (min(-1, -3) - 0.2 (0.5)) = -2.29
+  const auto t = softCriticTarget(torch::tensor({1.f, -2.f, 0.5f}).unsqueeze(1), torch::tensor({0.f, 1.f, 0.f}).unsqueeze(1),
+                                  torch::tensor({3.f, 5.f, -1.f}).unsqueeze(1), torch::tensor({4.f, 2.f, -3.f}).unsqueeze(1),
+                                  torch::tensor({-1.f, 0.5f, 0.5f}).unsqueeze(1), torch::tensor({0.2f}), 0.9);
+  ASSERT_EQ(t.sizes(), (std::vector<int64_t>{3, 1}));
+  EXPECT_NEAR(t[0][0].item<float>(), 3.88f, 1e-5);
+  EXPECT_NEAR(t[1][0].item<float>(), -2.f, 1e-6);
+  EXPECT_NEAR(t[2][0].item<float>(), -2.29f, 1e-5);
 }
 
 TEST(ReplayBuffer, WrapsRoundAndSerialises) {
@@ -515,4 +527,39 @@ TEST(Synergies, ATaskActedOnThroughSynergies) {
   EXPECT_NEAR(s.observation[0] - o[0], 0.1f, 1e-6);
   EXPECT_NEAR(s.observation[1] - o[1], 0.1f, 1e-6);
   EXPECT_THROW(task.step({0.5f, 0.f}), Error);
+}
+
+TEST(InHandRlTask, ObservationRewardAndDrop) {
+  InHandRlTask task("reorient8");
+  EXPECT_EQ(task.observationDim(), 24);
+  EXPECT_EQ(task.actionDim(), 39);
+  const std::vector<float> o = task.reset(3);
+  const Eigen::VectorXd s = task.env().state();
+  const Eigen::Vector3d goal = task.env().goalPosition();
+  // positions relative to the position goal, scaled by 20 per metre; unit axes
+  for (int k = 0; k < 18; ++k) EXPECT_NEAR(o[k], (s[k] - goal[k % 3]) * 20, 1e-4) << k;
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(o[18 + k], s.segment<3>(kInHandObjectAxis).normalized()[k], 1e-5);
+    EXPECT_NEAR(o[21 + k], task.env().goalAxis()[k], 1e-5);
+  }
+  // the reward is the paper's, the episode ends by a drop (terminal) or after 50 steps (truncated)
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<float> u(-1, 1);
+  EnvStep st;
+  int steps = 0;
+  do {
+    std::vector<float> a(39);
+    for (auto& v : a) v = u(rng);
+    st = task.step(a);
+    ++steps;
+    EXPECT_NEAR(st.reward, task.env().outcome().reward, 1e-5);
+    EXPECT_EQ(st.terminal, task.env().outcome().dropped);
+  } while (!st.terminal && !st.truncated);
+  EXPECT_TRUE(st.terminal || steps == 50);
+  EXPECT_THROW(task.step(std::vector<float>(39, 0.f)), Error);  // ended
+  task.reset(4);
+  EXPECT_THROW(task.step(std::vector<float>(38, 0.f)), Error);
+  std::vector<float> nan(39, 0.f);
+  nan[0] = NAN;
+  EXPECT_THROW(task.step(nan), Error);
 }

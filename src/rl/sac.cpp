@@ -205,6 +205,12 @@ std::vector<torch::Tensor> concat(const std::vector<torch::Tensor>& a, const std
 }
 }  // namespace
 
+torch::Tensor softCriticTarget(const torch::Tensor& rewards, const torch::Tensor& terminals,
+                               const torch::Tensor& next_q1, const torch::Tensor& next_q2,
+                               const torch::Tensor& next_log_prob, const torch::Tensor& alpha, double gamma) {
+  return rewards + (1 - terminals) * gamma * (torch::min(next_q1, next_q2) - alpha * next_log_prob);
+}
+
 SacAgent::SacAgent(int observation_dim, int action_dim, const SacConfig& config, std::uint64_t seed)
     : obs_dim_(observation_dim),
       act_dim_(action_dim),
@@ -289,8 +295,8 @@ SacUpdateStats SacAgent::update() {
     torch::NoGradGuard no_grad;
     auto [next_a, next_log_prob] = actor_->sample(b.next_observations);
     const torch::Tensor next_in = torch::cat({b.next_observations, next_a}, 1);
-    const torch::Tensor next_q = torch::min(q1_target_->forward(next_in), q2_target_->forward(next_in));
-    target = b.rewards + (1 - b.terminals) * config_.gamma * (next_q - alpha * next_log_prob);
+    target = softCriticTarget(b.rewards, b.terminals, q1_target_->forward(next_in), q2_target_->forward(next_in),
+                              next_log_prob, alpha, config_.gamma);
   }
   const torch::Tensor in = torch::cat({b.observations, b.actions}, 1);
   const torch::Tensor q1 = q1_->forward(in), q2 = q2_->forward(in);
@@ -301,13 +307,17 @@ SacUpdateStats SacAgent::update() {
   s.critic_loss = critic_loss.item<double>();
   s.mean_q = q1.mean().item<double>();
 
-  // The actor against the updated critics; the critics' gradients from this are discarded.
+  // The actor against the updated critics. The critics' weights are frozen for this pass
+  // (SB3 computes their gradients and discards them: the same update, a third less work).
+  const auto critic_params = concat(q1_->parameters(), q2_->parameters());
+  for (auto& p : critic_params) p.set_requires_grad(false);
   const torch::Tensor pi_in = torch::cat({b.observations, pi_actions}, 1);
   const torch::Tensor q_pi = torch::min(q1_->forward(pi_in), q2_->forward(pi_in));
   const torch::Tensor actor_loss = (alpha * log_prob - q_pi).mean();
   actor_opt_->zero_grad();
   actor_loss.backward();
   actor_opt_->step();
+  for (auto& p : critic_params) p.set_requires_grad(true);
   s.actor_loss = actor_loss.item<double>();
 
   polyak(*q1_, *q1_target_, config_.tau);

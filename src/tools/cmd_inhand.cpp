@@ -17,6 +17,8 @@
 #include "child_runs.h"
 #include "cli_args.h"
 #include "modex/plan/inhand_study.h"
+#include "modex/rl/inhand_task.h"
+#include "modex/rl/sac_run.h"
 
 namespace fs = std::filesystem;
 
@@ -27,6 +29,7 @@ double medianOf(std::vector<double> v);
 namespace {
 
 bool isSimCem(const std::string& method) { return method == "sim_cem"; }
+bool isSac(const std::string& method) { return method == "sac"; }
 
 // The paper's and the authors' choices where they differ (../shared/reference/inhand.md).
 void applyVariant(const Args& args, plan::InHandLoopConfig* c) {
@@ -48,7 +51,8 @@ plan::InHandLoopConfig loopConfig(const Args& args, const std::string& task, con
                                   std::uint64_t seed, const fs::path& runs) {
   plan::InHandLoopConfig c;
   c.task = task;
-  c.method = isSimCem(method) ? learn::InHandMethod::kPddm : learn::parseInHandMethod(method);  // sim_cem learns nothing
+  // sim_cem and sac learn no dynamics model: the fields they share (task, options, seed) are what they use
+  c.method = isSimCem(method) || isSac(method) ? learn::InHandMethod::kPddm : learn::parseInHandMethod(method);
   c.seed = seed;
   c.train = learn::defaultInHandTrainConfig(c.method);
   c.train.seed = seed;
@@ -126,11 +130,93 @@ int runSimCem(const Args& args, const plan::InHandLoopConfig& cfg, const fs::pat
   return 0;
 }
 
+// SAC on the in-hand task (the paper's model-free in-hand curve), with the authors' SAC
+// settings where they depart from SB3's defaults (4_inhand_mani_rl.py: [400, 300], lr 1e-3,
+// gamma 0.98; their linear learning-rate decay is not reproduced). One row per curve point:
+// `transitions` = environment steps so far, success etc. over --sac-eval-episodes
+// deterministic episodes (seeds 5,000,000 on: none of them trained on).
+int runInHandSac(const Args& args, const plan::InHandLoopConfig& cfg, const fs::path& out) {
+  const std::string run = fs::path(cfg.run_dir).filename().string();
+  rl::SacConfig sac;
+  sac.hidden = {400, 300};
+  sac.learning_rate = args.number("rl-lr", 1e-3);
+  sac.gamma = args.number("rl-gamma", 0.98);
+  sac.batch_size = static_cast<int>(args.number("rl-batch", 256));
+  rl::InHandRlTask task(cfg.task, cfg.env);
+  rl::InHandRlTask eval_task(cfg.task, cfg.env);
+  rl::SacAgent agent(task.observationDim(), task.actionDim(), sac, cfg.seed);
+  rl::SacRunConfig rc;
+  rc.total_steps = static_cast<long>(args.number("rl-steps", 1000000));
+  rc.eval_every = static_cast<long>(args.number("rl-eval-every", 10000));
+  rc.run_dir = cfg.run_dir;
+  rc.seed = cfg.seed;
+  const int eval_episodes = static_cast<int>(args.number("rl-eval-episodes", 20));
+  // rows as they come, one JSON line each, so a killed run keeps its rows; a row whose
+  // checkpoint was not written (killed in between) is dropped when the curve is known
+  const fs::path rows_file = fs::path(cfg.run_dir) / "sac_rows.jsonl";
+  const auto readRows = [&] {
+    std::vector<plan::InHandIterationRow> rows;
+    std::ifstream in(rows_file);
+    for (std::string line; std::getline(in, line);) {
+      if (!line.empty()) rows.push_back(plan::InHandIterationRow::fromJson(nlohmann::json::parse(line)));
+    }
+    return rows;
+  };
+  const auto publish = [&](std::vector<plan::InHandIterationRow> rows) {
+    for (size_t i = 0; i < rows.size(); ++i) rows[i].iteration = static_cast<int>(i);
+    writeCells(out, run, rows);
+    mergeCells(out);
+  };
+  const auto result = rl::runSac(
+      task, agent, rc,
+      [&](rl::SacAgent& a, rl::CurvePoint* p) {
+        const auto e = rl::evaluateInHandPolicy(
+            eval_task, [&](const std::vector<float>& o) { return a.act(o, true); }, eval_episodes, 5000000);
+        p->success_rate = 100 * e.success_rate;
+        p->error_cm = 0;
+        plan::InHandIterationRow r;
+        r.task = cfg.task;
+        r.method = "sac";
+        r.seed = cfg.seed;
+        r.transitions = a.steps();
+        r.success_rate = e.success_rate;
+        r.task_reward = e.task_reward;
+        r.episodes = e.episodes;
+        r.drop_rate = e.drop_rate;
+        r.final_cos = e.final_cos;
+        {
+          std::ofstream o(rows_file, std::ios::app);
+          o << r.toJson().dump() << "\n";
+        }
+        auto rows = readRows();
+        publish(rows);
+        std::printf("inhand %s row transitions=%ld success_rate=%.3f task_reward=%.2f drop_rate=%.2f\n",
+                    run.c_str(), r.transitions, r.success_rate, r.task_reward, r.drop_rate);
+      },
+      [&](const std::string& line) {
+        std::printf("inhand %s %s\n", run.c_str(), line.c_str());
+        std::fflush(stdout);
+      });
+  std::vector<plan::InHandIterationRow> kept;
+  for (const auto& r : readRows()) {
+    for (const auto& p : result.curve) {
+      if (p.steps == r.transitions) {
+        kept.push_back(r);
+        break;
+      }
+    }
+  }
+  publish(kept);
+  std::printf("inhand %s %s at %ld steps\n", run.c_str(), result.finished ? "finished" : "stopped", agent.steps());
+  return 0;
+}
+
 int runOne(const Args& args, const std::string& task, const std::string& method, std::uint64_t seed,
            const fs::path& out, const fs::path& runs) {
   torch::set_num_threads(1);
   const plan::InHandLoopConfig cfg = loopConfig(args, task, method, seed, runs);
   if (isSimCem(method)) return runSimCem(args, cfg, out);
+  if (isSac(method)) return runInHandSac(args, cfg, out);
   const std::string run = fs::path(cfg.run_dir).filename().string();
   std::string last_phase;
   int last_iteration = -1;
@@ -173,11 +259,12 @@ int evalInHand(const Args& args, char** argv) {
   const auto seeds = splitList(args.get("seeds", "0"));
   for (const auto& t : tasks) inhandTable().task(t);  // unknown task: refused, listing the known ones
   for (const auto& m : methods) {
-    if (isSimCem(m)) continue;
+    if (isSimCem(m) || isSac(m)) continue;
     try {
       learn::parseInHandMethod(m);
     } catch (const Error& e) {  // unknown: refused, listing the known ones
-      throw Error(std::string(e.what()) + "; or sim_cem (the planner through the simulator itself)");
+      throw Error(std::string(e.what()) +
+                  "; or sim_cem (the planner through the simulator itself), or sac (model-free)");
     }
   }
   loopConfig(args, tasks.at(0), methods.at(0), 0, runs);  // bad options refused here, before any run starts
@@ -190,7 +277,7 @@ int evalInHand(const Args& args, char** argv) {
   // the hand model, once, before any run needs it
   bool factorized = false;
   for (const auto& m : methods)
-    factorized = factorized || (!isSimCem(m) && learn::isFactorized(learn::parseInHandMethod(m)));
+    factorized = factorized || (!isSimCem(m) && !isSac(m) && learn::isFactorized(learn::parseInHandMethod(m)));
   const std::string hand_path = args.get("hand-model", (runs / "hand_model.modex").string());
   if ((factorized || args.get("pretrain-only", "false") == "true") && !fs::exists(hand_path)) {
     plan::InHandHandPretrainConfig hc;

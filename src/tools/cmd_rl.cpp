@@ -205,3 +205,71 @@ ModelFreeCellResult runModelFreeCell(const Args& args, const HandDescription& ha
 }
 
 }  // namespace modex::cli
+
+// `modex bench sac`: SAC's gradient steps per second for a hand's reach networks
+// (observation 2 x state, the hand's actions, [256, 256]) on a buffer of random
+// transitions, the acting latency, and the simulator's control step, the three
+// costs of one environment step of training.
+#include <algorithm>
+
+#include "modex/plan/parallel.h"
+
+namespace modex::cli {
+
+int benchSac(const Args& args) {
+  const HandDescription hand = loadHand(args.get("hand", "myohand"));
+  const Setting setting = parseSetting(args.get("setting", "sequential"));
+  const int threads = static_cast<int>(args.number("threads", 1));
+  if (threads < 1) throw Error("--threads must be >= 1");
+  plan::pinMathThreads(threads);
+  const int updates = static_cast<int>(args.number("updates", 300));
+  const int repeats = static_cast<int>(args.number("repeats", 5));
+  if (updates < 1 || repeats < 1) throw Error("--updates and --repeats must be >= 1");
+  const int obs_dim = 2 * hand.state_dim, act_dim = hand.action_dim;
+  rl::SacConfig cfg;
+  rl::SacAgent agent(obs_dim, act_dim, cfg, 1);
+  std::mt19937_64 rng(2);
+  std::normal_distribution<float> g(0, 1);
+  std::vector<float> o(obs_dim), o2(obs_dim);
+  for (int i = 0; i < 10000; ++i) {
+    for (auto& v : o) v = g(rng);
+    for (auto& v : o2) v = g(rng);
+    agent.observe(o, agent.randomAction(), g(rng), o2, false);  // past learning_starts: updates too
+  }
+  const auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  std::vector<double> update_ms, act_ms;
+  for (int r = 0; r < repeats; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < updates; ++i) agent.update();
+    update_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() /
+                        updates);
+    const auto t1 = std::chrono::steady_clock::now();
+    for (int i = 0; i < updates; ++i) agent.act(o, false);
+    act_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1).count() /
+                     updates);
+  }
+  SimHand sim(hand);
+  sim.reset(0);
+  std::vector<double> sim_ms;
+  for (int r = 0; r < repeats; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < updates; ++i) {
+      sim.setAction(sim.randomAction());
+      sim.controlStep(setting);
+    }
+    sim_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() /
+                     updates);
+  }
+  const double u = median(update_ms), a = median(act_ms), s = median(sim_ms);
+  std::printf(
+      "bench sac hand=%s setting=%s obs=%d actions=%d hidden=256,256 batch=%d %s: update %.2f ms (%.0f gradient "
+      "steps/s), act %.3f ms, sim step %.3f ms -> %.0f training steps/s (median of %d x %d)\n",
+      hand.name.c_str(), settingName(setting).c_str(), obs_dim, act_dim, cfg.batch_size,
+      plan::mathThreadsDescription().c_str(), u, 1000 / u, a, s, 1000 / (u + a + s), repeats, updates);
+  return 0;
+}
+
+}  // namespace modex::cli

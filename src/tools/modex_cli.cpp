@@ -24,6 +24,7 @@ int evalReach(const Args& args, char** argv);
 int evalAblation(const Args& args);
 int gestureCommand(const Args& args);
 int benchSandbox(const Args& args);
+int benchSac(const Args& args);
 int evalInHand(const Args& args, char** argv);
 int evalAdaptation(const Args& args);
 int evalOnlineAdaptation(const Args& args);
@@ -58,6 +59,8 @@ const char* kUsage =
     "                                N OpenBLAS and torch threads), GFLOP/s and the same-run sgemm rate\n"
     "  bench plan --task target2|reorient8|reorient100 [--method ours,pddm] [--threads 1] [--repeats 7]\n"
     "                                an in-hand MPC step (CEM 1000 x 7 x 3 through the learned model)\n"
+    "  bench sac [--hand myohand] [--setting sequential] [--threads 1] [--updates 300] [--repeats 5]\n"
+    "                                SAC gradient steps/s for the hand's reach networks, acting and sim step times\n"
     "  bench sandbox [--hand allegro] [--gesture ok] [--calls 2000] [--steps 15]\n"
     "                                the cost sandbox's overhead per cost call and per gesture MPC step, one core\n"
     "  reach [--hand allegro] [--setting quasi_static] [--method modex,fm_cem] [--transitions N]\n"
@@ -65,6 +68,9 @@ const char* kUsage =
     "                                explore -> train -> reach targets; prints success rate and reach error\n"
     "  eval reach [--out docs/results] [--hands a,b] [--settings S,T] [--methods m,n] [--episodes 100]\n"
     "        [--jobs 2] [--threads cores/jobs] [--transitions-qs N] [--transitions-seq N] [--epochs-qs E] [--epochs-seq E]\n"
+    "        [--methods sac,sar: --rl-ratio 10 (x the cell's data) | --rl-steps N] [--rl-seed 0] [--rl-eval-every N]\n"
+    "        [--rl-eval-episodes 20] [--sar-play 0.25] [--sar-episodes 200] [--sar-variance 0.8 | --sar-synergies K]\n"
+    "        [--sar-phi 0.66]\n"
     "                                the paper's Table 1 study, resumable; reach.csv and reach.md\n"
     "  eval inhand [--task reorient8|target2|reorient100[,..]] [--method ours,ours_end2end,pddm,pddm_msl]\n"
     "        [--seeds 0] [--out docs/results] [--runs DIR] [--jobs 1] [--iterations 200] [--max-transitions N]\n"
@@ -192,6 +198,13 @@ int main(int argc, char** argv) {
         execv("/proc/self/exe", argv);
       }
       return benchPlan(args);
+    }
+    if (cmd == "bench" && args.words.size() >= 2 && args.words[1] == "sac") {
+      if (!std::getenv("OPENBLAS_NUM_THREADS")) {  // one core, as bench plan
+        setenv("OPENBLAS_NUM_THREADS", "1", 1);
+        execv("/proc/self/exe", argv);
+      }
+      return benchSac(args);
     }
     if (cmd == "bench" && args.words.size() >= 2 && args.words[1] == "sandbox") {
       if (!std::getenv("OPENBLAS_NUM_THREADS")) {  // one core, as bench plan

@@ -72,6 +72,12 @@ struct SacUpdateStats {
   double critic_loss = 0, actor_loss = 0, entropy_coef = 0, entropy_loss = 0, mean_q = 0;
 };
 
+// The critics' regression target: r + (1 - terminal) gamma (min(Q1', Q2') - alpha log pi(a'|s')),
+// [B, 1] each, with a' drawn from the policy at s'.
+torch::Tensor softCriticTarget(const torch::Tensor& rewards, const torch::Tensor& terminals,
+                               const torch::Tensor& next_q1, const torch::Tensor& next_q2,
+                               const torch::Tensor& next_log_prob, const torch::Tensor& alpha, double gamma);
+
 class SacAgent {
  public:
   SacAgent(int observation_dim, int action_dim, const SacConfig& config, std::uint64_t seed);
