@@ -3,6 +3,13 @@
 # fail when any test failed or when no test ran at all.
 set -euo pipefail
 bash "$(dirname "$0")/setup.sh"
+# the tests only: Slurm and munge, for test_slurm's one-node cluster (a user's setup does not
+# get daemons it did not ask for)
+if ! dpkg -s slurm-wlm munge >/dev/null 2>&1; then
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  $SUDO apt-get update
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y --no-install-recommends slurm-wlm munge
+fi
 source "$(dirname "$0")/common.sh"
 modex_source_ws
 cd "$MODEX_WS"

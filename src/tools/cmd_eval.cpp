@@ -18,6 +18,7 @@
 #include "child_runs.h"
 #include "cli_args.h"
 #include "model_free_cell.h"
+#include "study_cells.h"
 #include "modex/core/explore.h"
 #include "modex/learn/trainer.h"
 #include "modex/plan/parallel.h"
@@ -248,7 +249,7 @@ void writeReport(const fs::path& out) {
     }
     return nullptr;
   };
-  std::ofstream csv(out / "reach.csv");
+  std::ostringstream csv;
   csv << kCsvHeader << "\n";
   for (const auto& s : {"quasi_static", "sequential"}) {
     for (const auto& h : hands) {
@@ -260,7 +261,8 @@ void writeReport(const fs::path& out) {
       }
     }
   }
-  std::ofstream md(out / "reach.md");
+  writeFileAtomically(out / "reach.csv", csv.str());
+  std::ostringstream md;
   md << "# Fingertip reach (the paper's Table 1): ours against the paper\n\n"
      << "Each cell: S.R. (%) / R.E. (cm) / P.S. (samples per planning step). R.E. here is the mean over\n"
      << "fingertips of the fingertip-target distance at the end of the episode (the authors' code divides the\n"
@@ -302,6 +304,13 @@ void writeReport(const fs::path& out) {
     }
     md << "\n";
   }
+  writeFileAtomically(out / "reach.md", md.str());
+}
+
+// Merges every group's cells into reach.csv and reach.md, one merge at a time.
+void mergeReport(const fs::path& out) {
+  MergeLock lock(out / "reach.csv");
+  writeReport(out);
 }
 
 }  // namespace
@@ -319,6 +328,43 @@ int evalAblation(const Args& args) {
   plan::pinMathThreads(1);  // the planner's threads each run one GEMM stream
   const HandDescription hand = loadHand(hand_name);
   const std::string tag = hand_name + "_" + settingName(setting);
+  const bool qs = setting == Setting::kQuasiStatic;
+  const int episodes = static_cast<int>(args.number("episodes", 30));
+
+  // cells: one budget point (method, samples per iteration, iterations) each
+  const int base_iterations = plan::PlannerConfig::defaults(setting).iterations;
+  const int base_samples = plan::PlannerConfig::defaults(setting).samples;
+  std::vector<std::string> ids;
+  for (const auto& m : methods) {
+    for (int n : {50, 100, 200, 400, 800}) ids.push_back(m + ":" + std::to_string(n) + ":" + std::to_string(base_iterations));
+    for (int it : {1, 2, 3, 5, 8}) {
+      if (it != base_iterations) ids.push_back(m + ":" + std::to_string(base_samples) + ":" + std::to_string(it));
+    }
+  }
+  if (listCells(args, ids)) return 0;
+  const fs::path cells = out / "ablation_cells" / tag;
+  const fs::path csv_path = out / ("ablation_budget_" + tag + ".csv");
+  const char* header = "hand,setting,method,samples,iterations,planning_samples,success_rate,reach_error_cm,episodes\n";
+  const auto merge = [&] {  // the cells in the study's order
+    MergeLock lock(csv_path);
+    std::string all = header;
+    for (const auto& id : ids) {
+      std::ifstream in(cells / cellFileName(id));
+      std::string line;
+      std::getline(in, line);
+      while (std::getline(in, line)) {
+        if (!line.empty()) all += line + "\n";
+      }
+    }
+    writeFileAtomically(csv_path, all);
+  };
+  if (mergeOnly(args)) {
+    merge();
+    std::printf("wrote %s\n", csv_path.c_str());
+    return 0;
+  }
+  const auto selected = selectedCell(args, ids);
+
   plan::ModelSet models;
   models.simulator = SimModel::load(hand);
   for (auto kind : {learn::ModelKind::kForward, learn::ModelKind::kInverse}) {
@@ -328,17 +374,18 @@ int evalAblation(const Args& args) {
     model->checkFor(hand, kind, path.string());  // refuses a model of another version of the hand
     (kind == learn::ModelKind::kForward ? models.forward : models.inverse) = model;
   }
-  const bool qs = setting == Setting::kQuasiStatic;
   ExploreConfig e;
   e.setting = setting;
   e.seed = 2;
   e.transitions = 1000;
   const auto targets = plan::drawTargets(explore(models.simulator, e), 100, 3);
-  const int episodes = static_cast<int>(args.number("episodes", 30));
-  const fs::path csv_path = out / ("ablation_budget_" + tag + ".csv");
-  std::ofstream csv(csv_path);
-  csv << "hand,setting,method,samples,iterations,planning_samples,success_rate,reach_error_cm,episodes\n";
-  auto run = [&](const std::string& m, int samples, int iterations) {
+  fs::create_directories(cells);
+  auto run = [&](const std::string& id) {
+    std::vector<std::string> f;  // method:samples:iterations
+    std::istringstream parts(id);
+    for (std::string part; std::getline(parts, part, ':');) f.push_back(part);
+    const std::string m = f.at(0);
+    const int samples = std::stoi(f.at(1)), iterations = std::stoi(f.at(2));
     plan::PlannerConfig cfg = plan::PlannerConfig::defaults(setting, hand_name);
     cfg.samples = samples;
     cfg.iterations = iterations;
@@ -349,21 +396,20 @@ int evalAblation(const Args& args) {
     eval.episodes = m == "sim_cem" ? std::min(episodes, 10) : episodes;
     eval.max_steps = qs ? 1 : static_cast<int>(args.number("max-steps-seq", 30));
     const auto s = plan::evaluateReach(hand, setting, plan::parseMethod(m), cfg, models, targets, eval);
-    csv << hand_name << "," << settingName(setting) << "," << m << "," << samples << "," << iterations << ","
-        << s.planning_samples << "," << s.success_rate << "," << s.reach_error_cm << "," << s.episodes << "\n";
-    csv.flush();
+    std::ostringstream row;
+    row << header << hand_name << "," << settingName(setting) << "," << m << "," << samples << "," << iterations
+        << "," << s.planning_samples << "," << s.success_rate << "," << s.reach_error_cm << "," << s.episodes << "\n";
+    writeFileAtomically(cells / cellFileName(id), row.str());
     std::printf("ablation %s %s samples=%d iterations=%d success_rate=%.0f%% reach_error_cm=%.2f\n", tag.c_str(),
                 m.c_str(), samples, iterations, s.success_rate, s.reach_error_cm);
     std::fflush(stdout);
   };
-  const int base_iterations = plan::PlannerConfig::defaults(setting).iterations;
-  const int base_samples = plan::PlannerConfig::defaults(setting).samples;
-  for (const auto& m : methods) {
-    for (int n : {50, 100, 200, 400, 800}) run(m, n, base_iterations);
-    for (int it : {1, 2, 3, 5, 8}) {
-      if (it != base_iterations) run(m, base_samples, it);
-    }
+  if (selected) {
+    run(*selected);
+  } else {
+    for (const auto& id : ids) run(id);
   }
+  merge();
   std::printf("wrote %s\n", csv_path.c_str());
   return 0;
 }
@@ -397,12 +443,25 @@ int evalReach(const Args& args, char** argv) {
   }
   std::vector<std::string> items;
   for (const auto& [h, s] : groups) items.push_back(h + "," + s);
+  // a cluster: one (hand, setting) group per process (scripts/slurm/)
+  if (listCells(args, items)) return 0;
+  if (mergeOnly(args)) {
+    mergeReport(out);
+    std::printf("eval reach: merged %s and %s\n", (out / "reach.csv").c_str(), (out / "reach.md").c_str());
+    return 0;
+  }
+  if (const auto cell = selectedCell(args, items)) {
+    const auto g = splitList(*cell);
+    const int rc = runGroup(args, g.at(0), parseSetting(g.at(1)), out);
+    mergeReport(out);
+    return rc;
+  }
   if (threads * std::min<int>(jobs, static_cast<int>(items.size())) > plan::hardwareThreads()) {
     std::printf("eval reach: warning: %d jobs x %d planner threads > %d cores: the planners will share cores\n",
                 jobs, threads, plan::hardwareThreads());
   }
   const int failures = runAsChildren(argv, "group", items, jobs);
-  writeReport(out);
+  mergeReport(out);
   const double minutes = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 60;
   std::printf("eval reach: %zu groups, %d failed, %.1f minutes with %d jobs; wrote %s and %s\n", groups.size(),
               failures, minutes, jobs, (out / "reach.csv").c_str(), (out / "reach.md").c_str());

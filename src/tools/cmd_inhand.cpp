@@ -16,6 +16,7 @@
 
 #include "child_runs.h"
 #include "cli_args.h"
+#include "study_cells.h"
 #include "modex/plan/inhand_study.h"
 #include "modex/rl/inhand_task.h"
 #include "modex/rl/sac_run.h"
@@ -88,6 +89,7 @@ void writeCells(const fs::path& out, const std::string& run, const std::vector<p
 
 void mergeCells(const fs::path& out) {
   if (!fs::exists(out / "inhand_cells")) return;
+  MergeLock lock(out / "inhand.csv");  // cells on a cluster merge at once
   std::vector<fs::path> files;
   for (const auto& e : fs::directory_iterator(out / "inhand_cells")) {
     if (e.path().extension() == ".csv") files.push_back(e.path());
@@ -270,9 +272,22 @@ int evalInHand(const Args& args, char** argv) {
   loopConfig(args, tasks.at(0), methods.at(0), 0, runs);  // bad options refused here, before any run starts
   fs::create_directories(runs);
 
-  if (args.options.count("run")) {  // a child: one run
-    const auto r = splitList(args.get("run", ""));
-    return runOne(args, r.at(0), r.at(1), std::stoull(r.at(2)), out, runs);
+  std::vector<std::string> work;  // the cells: one run each
+  for (const auto& t : tasks)
+    for (const auto& s : seeds)
+      for (const auto& m : methods) work.push_back(t + "," + m + "," + s);
+  if (listCells(args, work)) return 0;
+  if (mergeOnly(args)) {
+    mergeCells(out);
+    std::printf("eval inhand: merged %s\n", (out / "inhand.csv").c_str());
+    return 0;
+  }
+  const auto cell = selectedCell(args, work);
+  if (args.options.count("run") || cell) {  // a child, or a cluster's cell: one run (after the hand model)
+    if (args.options.count("run")) {
+      const auto r = splitList(args.get("run", ""));
+      return runOne(args, r.at(0), r.at(1), std::stoull(r.at(2)), out, runs);
+    }
   }
   // the hand model, once, before any run needs it
   bool factorized = false;
@@ -308,11 +323,13 @@ int evalInHand(const Args& args, char** argv) {
     std::printf("eval inhand: hand model %s; --pretrain-only: no runs\n", hand_path.c_str());
     return 0;
   }
+  if (cell) {
+    const auto r = splitList(*cell);
+    const int rc = runOne(args, r.at(0), r.at(1), std::stoull(r.at(2)), out, runs);
+    mergeCells(out);
+    return rc;
+  }
   const int jobs = static_cast<int>(args.number("jobs", 1));
-  std::vector<std::string> work;
-  for (const auto& t : tasks)
-    for (const auto& s : seeds)
-      for (const auto& m : methods) work.push_back(t + "," + m + "," + s);
   const int failures = runAsChildren(argv, "run", work, jobs);
   mergeCells(out);
   std::printf("eval inhand: %zu runs, %d failed; rows in %s\n", work.size(), failures,

@@ -6,10 +6,13 @@
 #include <sstream>
 
 #include "cli_args.h"
+#include "study_cells.h"
 #include "python_reference.h"
 #include "modex/core/explore.h"
 #include "modex/learn/trainer.h"
 #include "modex/ros/transition_bag.h"
+
+namespace fs = std::filesystem;
 
 namespace modex::cli {
 
@@ -186,35 +189,62 @@ int ablationData(const Args& args) {
   std::vector<int> sizes = intList(args.get("sizes", "1000,3000,10000,30000"), "sizes");
   const Setting setting = parseSetting(args.get("setting", "sequential"));
   const std::string out = required(args, "out");
-  FILE* csv = std::fopen(out.c_str(), "w");
-  if (!csv) throw Error("cannot write " + out);
-  std::fprintf(csv, "hand,setting,action_dim,train_transitions,epochs_run,eval_transitions,eval_mse_m2,eval_rmse_mm\n");
-  for (const auto& name : hands) {
+  for (const auto& h : hands) loadHand(h);  // bad input fails before any work
+  // cells: one (hand, data size) each, written to <out>.cells/, merged into <out>
+  std::vector<std::string> ids;
+  for (const auto& h : hands)
+    for (int n : sizes) ids.push_back(h + ":" + std::to_string(n));
+  if (listCells(args, ids)) return 0;
+  const fs::path cells = out + ".cells";
+  const char* header = "hand,setting,action_dim,train_transitions,epochs_run,eval_transitions,eval_mse_m2,eval_rmse_mm\n";
+  const auto merge = [&] {
+    MergeLock lock(out);
+    std::string all = header;
+    for (const auto& id : ids) {
+      std::ifstream in(cells / cellFileName(id));
+      std::string line;
+      std::getline(in, line);
+      while (std::getline(in, line)) {
+        if (!line.empty()) all += line + "\n";
+      }
+    }
+    writeFileAtomically(out, all);
+  };
+  if (mergeOnly(args)) {
+    merge();
+    return 0;
+  }
+  const auto selected = selectedCell(args, ids);
+  fs::create_directories(cells);
+  const int max_size = *std::max_element(sizes.begin(), sizes.end());
+  for (const auto& id : ids) {
+    if (selected && id != *selected) continue;
+    const std::string name = id.substr(0, id.find(':'));
+    const int n = std::stoi(id.substr(id.find(':') + 1));
     const auto model = SimModel::load(loadHand(name));
     ExploreConfig e;
     e.setting = setting;
     e.seed = 1000;
-    e.transitions = std::max(500, *std::max_element(sizes.begin(), sizes.end()) / 10);
+    e.transitions = std::max(500, max_size / 10);
     const TransitionSet eval = modex::explore(model, e);
-    for (int n : sizes) {
-      e.seed = 1;
-      e.transitions = n;
-      const TransitionSet data = modex::explore(model, e);
-      learn::TrainConfig cfg = trainConfigFrom(args, setting);
-      cfg.epochs = static_cast<int>(args.number("epochs", 30));
-      const learn::TrainResult r = learn::train(data, cfg);
-      learn::InternalModel m(r.info, r.net);
-      const learn::Evaluation ev = learn::evaluate(m, eval);
-      std::fprintf(csv, "%s,%s,%d,%d,%d,%zu,%.6g,%.4f\n", name.c_str(), settingName(setting).c_str(),
-                   model->description().action_dim, n, r.epochs_run, eval.size(), ev.mse_m2,
-                   1000.0 * std::sqrt(ev.mse_m2));
-      std::fflush(csv);
-      std::printf("ablation hand=%s transitions=%d epochs=%d eval_mse_m2=%.3g rmse_mm=%.2f\n", name.c_str(), n,
-                  r.epochs_run, ev.mse_m2, 1000.0 * std::sqrt(ev.mse_m2));
-      std::fflush(stdout);
-    }
+    e.seed = 1;
+    e.transitions = n;
+    const TransitionSet data = modex::explore(model, e);
+    learn::TrainConfig cfg = trainConfigFrom(args, setting);
+    cfg.epochs = static_cast<int>(args.number("epochs", 30));
+    const learn::TrainResult r = learn::train(data, cfg);
+    learn::InternalModel m(r.info, r.net);
+    const learn::Evaluation ev = learn::evaluate(m, eval);
+    char row[256];
+    std::snprintf(row, sizeof(row), "%s,%s,%d,%d,%d,%zu,%.6g,%.4f\n", name.c_str(), settingName(setting).c_str(),
+                  model->description().action_dim, n, r.epochs_run, eval.size(), ev.mse_m2,
+                  1000.0 * std::sqrt(ev.mse_m2));
+    writeFileAtomically(cells / cellFileName(id), std::string(header) + row);
+    std::printf("ablation hand=%s transitions=%d epochs=%d eval_mse_m2=%.3g rmse_mm=%.2f\n", name.c_str(), n,
+                r.epochs_run, ev.mse_m2, 1000.0 * std::sqrt(ev.mse_m2));
+    std::fflush(stdout);
   }
-  std::fclose(csv);
+  merge();
   return 0;
 }
 
