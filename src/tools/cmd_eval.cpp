@@ -304,6 +304,24 @@ void writeReport(const fs::path& out) {
     }
     md << "\n";
   }
+  // the paper's data-consumption claim, per hand: MoDex's data as a share of SAC's, and both successes
+  bool any = false;
+  for (const auto& h : hands) {
+    const auto* modex = find(h, "sequential", "modex");
+    const auto* sac = find(h, "sequential", "sac");
+    if (!modex || !sac) continue;
+    if (!any) {
+      md << "## Data: MoDex against SAC (sequential)\n\n| hand | MoDex transitions | SAC transitions | ratio | "
+            "MoDex S.R. | SAC S.R. |\n|---|---|---|---|---|---|\n";
+      any = true;
+    }
+    const double ratio = std::stod((*modex)[7]) / std::max(1.0, std::stod((*sac)[7]));
+    char line[256];
+    std::snprintf(line, sizeof(line), "| %s | %s | %s | %.1f %% | %s | %s |\n", h.c_str(), (*modex)[7].c_str(),
+                  (*sac)[7].c_str(), 100 * ratio, (*modex)[3].c_str(), (*sac)[3].c_str());
+    md << line;
+  }
+  if (any) md << "\n";
   writeFileAtomically(out / "reach.md", md.str());
 }
 

@@ -227,6 +227,7 @@ int benchSac(const Args& args) {
   if (updates < 1 || repeats < 1) throw Error("--updates and --repeats must be >= 1");
   const int obs_dim = 2 * hand.state_dim, act_dim = hand.action_dim;
   rl::SacConfig cfg;
+  cfg.learning_starts = 1L << 40;  // filling the buffer updates nothing; update() is timed alone
   rl::SacAgent agent(obs_dim, act_dim, cfg, 1);
   std::mt19937_64 rng(2);
   std::normal_distribution<float> g(0, 1);
@@ -234,8 +235,9 @@ int benchSac(const Args& args) {
   for (int i = 0; i < 10000; ++i) {
     for (auto& v : o) v = g(rng);
     for (auto& v : o2) v = g(rng);
-    agent.observe(o, agent.randomAction(), g(rng), o2, false);  // past learning_starts: updates too
+    agent.observe(o, agent.randomAction(), g(rng), o2, false);
   }
+  for (int i = 0; i < 20; ++i) agent.update();  // warm-up: Adam's state, allocations
   const auto median = [](std::vector<double> v) {
     std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
     return v[v.size() / 2];
