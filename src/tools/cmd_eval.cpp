@@ -363,19 +363,7 @@ int evalAblation(const Args& args) {
   const fs::path cells = out / "ablation_cells" / tag;
   const fs::path csv_path = out / ("ablation_budget_" + tag + ".csv");
   const char* header = "hand,setting,method,samples,iterations,planning_samples,success_rate,reach_error_cm,episodes\n";
-  const auto merge = [&] {  // the cells in the study's order
-    MergeLock lock(csv_path);
-    std::string all = header;
-    for (const auto& id : ids) {
-      std::ifstream in(cells / cellFileName(id));
-      std::string line;
-      std::getline(in, line);
-      while (std::getline(in, line)) {
-        if (!line.empty()) all += line + "\n";
-      }
-    }
-    writeFileAtomically(csv_path, all);
-  };
+  const auto merge = [&] { mergeCellFiles(csv_path, cells, ids, header); };
   if (mergeOnly(args)) {
     merge();
     std::printf("wrote %s\n", csv_path.c_str());

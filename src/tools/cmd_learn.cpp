@@ -197,19 +197,7 @@ int ablationData(const Args& args) {
   if (listCells(args, ids)) return 0;
   const fs::path cells = out + ".cells";
   const char* header = "hand,setting,action_dim,train_transitions,epochs_run,eval_transitions,eval_mse_m2,eval_rmse_mm\n";
-  const auto merge = [&] {
-    MergeLock lock(out);
-    std::string all = header;
-    for (const auto& id : ids) {
-      std::ifstream in(cells / cellFileName(id));
-      std::string line;
-      std::getline(in, line);
-      while (std::getline(in, line)) {
-        if (!line.empty()) all += line + "\n";
-      }
-    }
-    writeFileAtomically(out, all);
-  };
+  const auto merge = [&] { mergeCellFiles(out, cells, ids, header); };
   if (mergeOnly(args)) {
     merge();
     return 0;

@@ -85,4 +85,21 @@ inline std::string cellFileName(std::string id) {
   return id + ".csv";
 }
 
+// Rebuilds `results` from the cells' files in `cells_dir` (one header line each), in the
+// order of `ids`, under the merge lock; a cell without a file is left out.
+inline void mergeCellFiles(const std::filesystem::path& results, const std::filesystem::path& cells_dir,
+                           const std::vector<std::string>& ids, const std::string& header) {
+  MergeLock lock(results);
+  std::string all = header;
+  for (const auto& id : ids) {
+    std::ifstream in(cells_dir / cellFileName(id));
+    std::string line;
+    std::getline(in, line);  // its header
+    while (std::getline(in, line)) {
+      if (!line.empty()) all += line + "\n";
+    }
+  }
+  writeFileAtomically(results, all);
+}
+
 }  // namespace modex::cli
