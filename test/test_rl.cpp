@@ -422,8 +422,14 @@ TEST(ReachTask, PolicyEvaluationAndPolicyFile) {
   ASSERT_EQ(got.size(), want.size());
   for (size_t k = 0; k < got.size(); ++k) EXPECT_NEAR(got[k], want[k], 1e-6);
   EXPECT_THROW(p.act(tips, Eigen::VectorXf::Zero(4)), Error);
-  EXPECT_THROW(p.checkFor(loadHand("shadow"), path), Error);
-  p.checkFor(r.hand, path);
+  EXPECT_THROW(p.checkFor(loadHand("shadow"), Setting::kSequential, path), Error);
+  try {
+    p.checkFor(r.hand, Setting::kQuasiStatic, path);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("sequential setting, not quasi_static"), std::string::npos) << e.what();
+  }
+  p.checkFor(r.hand, Setting::kSequential, path);
   // a corrupt, truncated, missing or wrong-type file is refused naming it
   {
     std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);

@@ -78,11 +78,15 @@ std::vector<float> Policy::act(const Eigen::VectorXf& tips, const Eigen::VectorX
   return actObservation(obs);
 }
 
-void Policy::checkFor(const HandDescription& hand, const std::string& where) const {
+void Policy::checkFor(const HandDescription& hand, Setting setting, const std::string& where) const {
   if (info_.hand != hand.name || info_.state_dim != hand.state_dim || info_.action_dim != hand.action_dim) {
     throw Error(where + " is a policy for " + info_.hand + " (" + std::to_string(info_.state_dim) + "-d state, " +
                 std::to_string(info_.action_dim) + " actions), not for " + hand.name + " (" +
                 std::to_string(hand.state_dim) + ", " + std::to_string(hand.action_dim) + ")");
+  }
+  if (info_.setting != setting) {
+    throw Error(where + " is a policy for the " + settingName(info_.setting) + " setting, not " +
+                settingName(setting));
   }
 }
 

@@ -48,7 +48,8 @@ class Policy {
   std::vector<float> act(const Eigen::VectorXf& fingertips, const Eigen::VectorXf& target);
   // Deterministic hand action for an already built observation.
   std::vector<float> actObservation(const std::vector<float>& observation);
-  void checkFor(const HandDescription& hand, const std::string& where) const;
+  // Refused naming the mismatch: another hand, dims or setting (the task's step length).
+  void checkFor(const HandDescription& hand, Setting setting, const std::string& where) const;
 
  private:
   PolicyInfo info_;
