@@ -414,6 +414,31 @@ TEST(EvalReach, ATinyStudyWritesTheTableAndResumesWithoutRedoingCells) {
   EXPECT_NE(wrong.find("is a model of hand 'robotiq', not 'allegro'"), std::string::npos) << wrong;
 }
 
+TEST(EvalReach, StudiesListTheirCellsAndRefuseAnIndexOutOfRange) {
+  int status = 0;
+  const std::string list = run(std::string(MODEX_CLI) +
+                                   " eval reach --out /tmp/modex_never --hands robotiq,allegro --settings sequential"
+                                   " --list-cells true",
+                               &status);
+  EXPECT_EQ(status, 0) << list;
+  EXPECT_EQ(list, "0\tallegro,sequential\n1\trobotiq,sequential\n");
+  const std::string inhand =
+      run(std::string(MODEX_CLI) + " eval inhand --out /tmp/modex_never --task reorient8 --method ours,pddm,sac"
+                                   " --seeds 0,1 --list-cells true",
+          &status);
+  EXPECT_EQ(status, 0) << inhand;
+  EXPECT_NE(inhand.find("5\treorient8,sac,1\n"), std::string::npos) << inhand;
+  for (const std::string& study : {std::string("eval reach --hands robotiq --settings sequential --cell 1"),
+                                   std::string("eval inhand --task reorient8 --method pddm --cell -1"),
+                                   std::string("eval ablation --hand robotiq --setting sequential --cell 99"),
+                                   std::string("ablation data --out /tmp/modex_never.csv --hands robotiq --cell 4")}) {
+    const std::string out = run(std::string(MODEX_CLI) + " " + study + " --out /tmp/modex_never", &status);
+    EXPECT_NE(status, 0) << study;
+    EXPECT_NE(out.find("out of range: this study has"), std::string::npos) << study << ": " << out;
+    EXPECT_EQ(out.find("explor"), std::string::npos) << "no work before the check: " << out;
+  }
+}
+
 TEST(EvalReach, BadInputIsRefusedBeforeAnyWork) {
   int status = 0;
   for (const std::string& bad : {std::string(" --hands robotic"), std::string(" --methods fm_cem,teleport"),
