@@ -75,7 +75,7 @@ def consumption(out):
         return
     r = [x for x in rows(path) if x["setting"] == "sequential"]
     hands = ["robotiq", "allegro", "shadow", "myohand"]
-    fig, axes = plt.subplots(1, 4, figsize=(16, 3.8), sharey=True)
+    fig, axes = plt.subplots(1, 4, figsize=(16, 3.8), sharex=True, sharey=True)
     styles = {"modex": ("o", "C0"), "fm_cem": ("s", "C1"), "fm_bgd": ("^", "C2"), "fm_rs": ("v", "C3"),
               "sac": ("D", "C4"), "sar": ("X", "C5")}
     for ax, hand in zip(axes, hands):
