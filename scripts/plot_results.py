@@ -125,13 +125,16 @@ def inhand(out):
     for task in sorted({x["task"] for x in r}):
         metric = "task_reward" if task == "target2" else "success_rate"
         fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4))
-        for method in ["ours", "ours_end2end", "pddm", "pddm_msl"]:
+        for method in ["ours", "ours_end2end", "pddm", "pddm_msl", "sac"]:
             for seed in sorted({x["seed"] for x in r if x["task"] == task and x["method"] == method}):
                 sel = sorted((int(x["transitions"]), float(x[metric]), float(x["drop_rate"])) for x in r
-                             if x["task"] == task and x["method"] == method and x["seed"] == seed)
+                             if x["task"] == task and x["method"] == method and x["seed"] == seed
+                             and int(x["transitions"]) > 0)
                 if sel:
                     t, y, d = zip(*sel)
                     label = "%s (seed %s)" % (method, seed)
+                    if method == "sac":
+                        label += ", deterministic evaluation"
                     ax.plot(t, y, marker="o", ms=3, label=label)
                     ax2.plot(t, d, marker="o", ms=3, label=label)
         for method in ["ours", "ours_end2end", "pddm", "pddm_msl"]:
