@@ -1,11 +1,13 @@
 // The reach study's model-free cells: SAC, and SAR (a SAC play phase, synergies
 // from its actions, then SAC on synergies + direct actions). See model_free_cell.h.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
 
 #include "model_free_cell.h"
 #include "modex/core/error.h"
+#include "modex/plan/parallel.h"
 #include "modex/rl/policy_file.h"
 #include "modex/rl/reach_task.h"
 #include "modex/rl/sac_run.h"
@@ -210,10 +212,6 @@ ModelFreeCellResult runModelFreeCell(const Args& args, const HandDescription& ha
 // (observation 2 x state, the hand's actions, [256, 256]) on a buffer of random
 // transitions, the acting latency, and the simulator's control step, the three
 // costs of one environment step of training.
-#include <algorithm>
-
-#include "modex/plan/parallel.h"
-
 namespace modex::cli {
 
 int benchSac(const Args& args) {
