@@ -35,6 +35,10 @@ def write_png(w, h, pix, dst):
 
 
 if __name__ == "__main__":
-    # ppm_to_png.py OUT.png IN.ppm [IN.ppm ...]: several inputs are tiled two per row
-    ims = [read_ppm(p) for p in sys.argv[2:]]
-    write_png(*(grid(ims, 2) if len(ims) > 1 else ims[0]), sys.argv[1])
+    # ppm_to_png.py [--cols N] OUT.png IN.ppm [IN.ppm ...]: several inputs are tiled N (2) per row
+    args = sys.argv[1:]
+    cols = 2
+    if args[:1] == ["--cols"]:
+        cols, args = int(args[1]), args[2:]
+    ims = [read_ppm(p) for p in args[1:]]
+    write_png(*(grid(ims, cols) if len(ims) > 1 else ims[0]), args[0])

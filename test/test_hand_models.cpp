@@ -21,10 +21,11 @@ struct TableRow {
   int fingers, state, action, joints, skip_qs, skip_seq;
   double threshold_m;
 };
-// The paper's Tables 4 and 5 (XHAND: hands.md; its skip frames are the project's 10 Hz choice).
+// The paper's Tables 4 and 5 (XHAND: hands.md; its skip frames are the project's 10 Hz choice). MyoHand's
+// sequential 25 frames of 2 ms are the paper's 5 frames of the authors' 10 ms (myohand.yaml says why).
 const TableRow kTable[] = {
     {"robotiq", 3, 9, 11, 11, 150, 10, 0.015},  {"allegro", 4, 12, 16, 16, 50, 10, 0.015},
-    {"shadow", 5, 15, 20, 24, 200, 10, 0.015},  {"myohand", 5, 15, 39, 23, 100, 5, 0.0125},
+    {"shadow", 5, 15, 20, 24, 200, 10, 0.015},  {"myohand", 5, 15, 39, 23, 100, 25, 0.0125},
     {"xhand", 5, 15, 12, 12, 100, 50, 0.015},
 };
 

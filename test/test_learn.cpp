@@ -132,6 +132,25 @@ TEST(Trainer, ResumingAfterAnInterruptionGivesTheSameModel) {
   for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::allclose(a[i], b[i], 1e-5, 1e-6)) << "parameter " << i;
 }
 
+TEST(Trainer, TheEtaIsTheRemainingEpochsAtTheRateSoFar) {
+  // A user plans around the ETA: at epoch k of E it is elapsed / k x (E - k), never elapsed x (E - k).
+  const TransitionSet data = linearSystem(60, 4);
+  TrainConfig cfg;
+  cfg.hidden = {32};
+  cfg.epochs = 5;
+  cfg.early_stop_patience = 100;
+  std::vector<EpochReport> reports;
+  train(data, cfg, {}, [&](const EpochReport& r) {
+    reports.push_back(r);
+    return true;
+  });
+  ASSERT_EQ(reports.size(), 5u);
+  for (const EpochReport& r : reports) {
+    EXPECT_NEAR(r.eta_s, r.elapsed_s / r.epoch * (cfg.epochs - r.epoch), 1e-9) << "epoch " << r.epoch;
+  }
+  EXPECT_EQ(reports.back().eta_s, 0.0);
+}
+
 TEST(Trainer, BadDataAndConfigurationAreRefused) {
   TransitionSet data = linearSystem(20, 4);
   data.next_states[37] = std::nanf("");

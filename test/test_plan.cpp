@@ -343,6 +343,23 @@ TEST(ReachInSim, ModexWithASmallTrainedModelReachesTargets) {
     idle += meanFingertipDistance(env.observe(), targets[i]);
   }
   EXPECT_GT(100 * idle / 10, 2 * s.reach_error_cm);
+
+  // the stricter thresholds: the same episodes, the threshold's own figures unchanged, each rate
+  // what the episodes' final errors say
+  eval.stricter = {0.75, 0.5};
+  const ReachSummary strict = evaluateReach(hand, Setting::kQuasiStatic, Method::kModex, cfg, models, targets, eval);
+  EXPECT_DOUBLE_EQ(strict.success_rate, s.success_rate);
+  EXPECT_DOUBLE_EQ(strict.reach_error_cm, s.reach_error_cm);
+  ASSERT_EQ(strict.success_rate_stricter.size(), 2u);
+  for (size_t i = 0; i < 2; ++i) {
+    int below = 0;
+    for (const auto& ep : strict.per_episode) below += ep.error_m < eval.stricter[i] * hand.success_threshold_m;
+    EXPECT_DOUBLE_EQ(strict.success_rate_stricter[i], 100.0 * below / eval.episodes) << eval.stricter[i];
+  }
+  EXPECT_LE(strict.success_rate_stricter[1], strict.success_rate_stricter[0]);
+  EXPECT_LE(strict.success_rate_stricter[0], strict.success_rate);
+  eval.stricter = {1.5};
+  EXPECT_THROW(evaluateReach(hand, Setting::kQuasiStatic, Method::kModex, cfg, models, targets, eval), Error);
 }
 
 // `modex eval reach` end to end on a tiny study: the outputs, resuming, bad input.
@@ -378,10 +395,49 @@ TEST(EvalReach, ATinyStudyWritesTheTableAndResumesWithoutRedoingCells) {
   const std::string table((std::istreambuf_iterator<char>(md)), {});
   EXPECT_NE(table.find("| MoDex |"), std::string::npos);
   EXPECT_NE(table.find("(91 / 0.72 / 0.8k)"), std::string::npos) << "the paper's figure beside ours";
+  EXPECT_NE(header.find("success_rate_0.75x,success_rate_0.5x"), std::string::npos) << header;
+  EXPECT_NE(table.find("at 0.75x / 0.5x the hand's threshold"), std::string::npos) << table;
+  EXPECT_NE(table.find("Models trained on (random-exploration transitions): robotiq 600;"), std::string::npos)
+      << table;
+  EXPECT_NE(first.find("data: 600 transitions, 3 epochs (the command line's)"), std::string::npos) << first;
   const std::string second = run(cmd, &status);
   EXPECT_EQ(status, 0);
   EXPECT_NE(second.find("all cells done"), std::string::npos) << second;
   EXPECT_EQ(second.find("episode"), std::string::npos) << "a resumed study must not redo finished cells";
+
+  // --check reruns the cells' episodes with the stored models: the same episodes give the same
+  // rates, so every stored rate is inside its interval ...
+  const std::string check = std::string(MODEX_CLI) + " eval reach --check " + dir + " --check-episodes 3 --hidden 32,32 --epochs-qs 3";
+  const std::string checked = run(check, &status);
+  EXPECT_EQ(status, 0) << checked;
+  EXPECT_NE(checked.find("check: 2 cells rerun, 0 outside their interval"), std::string::npos) << checked;
+  EXPECT_TRUE(std::filesystem::exists(dir + "/reach_check.csv"));
+  // ... a stored rate the rerun contradicts is named, and the check fails
+  {
+    std::ifstream in(dir + "/reach.csv");
+    std::string text((std::istreambuf_iterator<char>(in)), {});
+    const std::string key = "robotiq,quasi_static,fm_cem,";
+    const size_t at = text.find(key);
+    ASSERT_NE(at, std::string::npos);
+    const size_t rate = at + key.size();
+    const size_t comma = text.find(',', rate);
+    const double stored = std::stod(text.substr(rate, comma - rate));
+    text.replace(rate, comma - rate, stored < 50 ? "100.0" : "0.0");
+    std::ofstream(dir + "/reach.csv") << text;
+  }
+  const std::string contradicted = run(check, &status);
+  EXPECT_NE(status, 0) << contradicted;
+  EXPECT_NE(contradicted.find("fm_cem: stored"), std::string::npos) << contradicted;
+  EXPECT_NE(contradicted.find("OUTSIDE"), std::string::npos) << contradicted;
+  // without the models (a fresh clone) they are trained again with the study's seeds
+  std::filesystem::rename(dir + "/models", dir + "/models.kept");
+  const std::string fresh = run(check, &status);
+  EXPECT_NE(fresh.find("forward epoch 3/3"), std::string::npos) << fresh;
+  EXPECT_NE(fresh.find("check: 2 cells rerun"), std::string::npos) << fresh;
+  std::filesystem::remove_all(dir + "/models");
+  std::filesystem::rename(dir + "/models.kept", dir + "/models");
+  run(cmd + " --merge-only true", &status);  // reach.csv from the cells again
+  EXPECT_EQ(status, 0);
   // a kept model that was trained for another group (here: on other data) is trained again, not reused
   std::remove((dir + "/cells/robotiq_quasi_static.csv").c_str());
   std::string other = cmd;

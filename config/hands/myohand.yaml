@@ -14,7 +14,11 @@ fingertips: [THtip, IFtip, MFtip, RFtip, LFtip]
 finger_labels: [thumb, index, middle, ring, little]
 # MyoSuite's map from a normalised action a to a muscle activation: 1 / (1 + exp(-5 (a - 0.5)))
 action_map: myosuite_sigmoid
-skip_frames: {quasi_static: 100, sequential: 5}
+# Frames of this model's 2 ms timestep. Sequential: 25 = 50 ms an action, the paper's "5 frames" counted
+# in the authors' 10 ms frames (their code holds an action 10 of them, 0.1 s; modex-facts.md). 5 frames of
+# 2 ms (10 ms, used until 2026-12-21) left the tips' motion to hidden velocities and activations: the
+# inverse model learned nothing (action MAE 0.501) and MoDex reached 74 %; docs/results.md has the measurements.
+skip_frames: {quasi_static: 100, sequential: 25}
 success_threshold_m: 0.0125
 # Gesture cost functions see fingertips [N, 5, 3] in the hand frame above, thumb first.
 gesture:

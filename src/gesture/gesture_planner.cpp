@@ -161,6 +161,7 @@ GestureTrial tryGestureInSim(const std::shared_ptr<const SimModel>& sim, Gesture
   plan::SimEnvironment env(&hand, Setting::kQuasiStatic);
   ScriptCost cost(gesture.source, conventions, env.observe(), {}, gesture.trusted() ? nullptr : sandbox);
   t.result = planner.realise(env, cost);
+  t.final_qpos.assign(hand.mjdata()->qpos, hand.mjdata()->qpos + sim->mj()->nq);
   if (gesture.check) {
     t.check = evaluateCheck(*gesture.check, conventions, hand);
     t.passed = t.check.passed;

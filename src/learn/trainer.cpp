@@ -343,6 +343,7 @@ TrainResult runTraining(Mlp net, ModelInfo info, const TransitionSet& all, const
   std::vector<int64_t> order(n);
   std::iota(order.begin(), order.end(), 0);
   bool stop = false;
+  const int first_epoch = s.epoch;  // of this process: the ETA's rate is over the epochs it ran
   for (int epoch = s.epoch + 1; epoch <= cfg.epochs && !stop; ++epoch) {
     net->train();
     // the epoch's order depends on the epoch alone, so a resumed run sees the same batches
@@ -387,7 +388,7 @@ TrainResult runTraining(Mlp net, ModelInfo info, const TransitionSet& all, const
     r.learning_rate = s.lr;
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     r.elapsed_s = elapsed;
-    r.eta_s = elapsed / (epoch - s.epoch) * (cfg.epochs - epoch);
+    r.eta_s = elapsed / (epoch - first_epoch) * (cfg.epochs - epoch);
     s.epoch = epoch;
     result.history.push_back(r);
     if (s.since_best >= cfg.early_stop_patience) {

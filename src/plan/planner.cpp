@@ -196,6 +196,8 @@ namespace {
 const std::vector<int64_t> kSampleDim{0};
 }  // namespace
 
+void CemOptimizer::reseed(std::uint64_t seed) { gen_ = at::make_generator<at::CPUGeneratorImpl>(seed); }
+
 CemOptimizer::CemOptimizer(PlannerConfig config)
     : cfg_(config), gen_(at::make_generator<at::CPUGeneratorImpl>(config.seed)) {}
 
@@ -288,6 +290,8 @@ void CemOptimizer::shift() {
 }
 
 // ---------------------------------------------------------------- random shooting
+void RandomShooting::reseed(std::uint64_t seed) { gen_ = at::make_generator<at::CPUGeneratorImpl>(seed); }
+
 RandomShooting::RandomShooting(PlannerConfig config)
     : cfg_(config), gen_(at::make_generator<at::CPUGeneratorImpl>(config.seed)) {}
 
@@ -322,6 +326,8 @@ PlanResult RandomShooting::plan(const torch::Tensor& start, Dynamics& dyn, Cost&
 }
 
 // ---------------------------------------------------------------- batch gradient descent
+void BatchGradientDescent::reseed(std::uint64_t seed) { gen_ = at::make_generator<at::CPUGeneratorImpl>(seed); }
+
 BatchGradientDescent::BatchGradientDescent(PlannerConfig config)
     : cfg_(config), gen_(at::make_generator<at::CPUGeneratorImpl>(config.seed)) {}
 

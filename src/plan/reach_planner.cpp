@@ -73,6 +73,8 @@ void ReachPlanner::shiftWarmStart(int steps) {
 
 void ReachPlanner::resetWarmStart() { optimizer_->resetMemory(); }
 
+void ReachPlanner::reseed(std::uint64_t seed) { optimizer_->reseed(seed); }
+
 PlanResult ReachPlanner::plan(const torch::Tensor& state, const torch::Tensor& target, const SimHand* simulator) {
   if (sim_) {
     if (!simulator) throw Error("sim_cem plans only against a simulated hand");
@@ -93,6 +95,8 @@ MpcResult ReachPlanner::reach(HandEnvironment& env, const torch::Tensor& target,
   optimizer_->resetMemory();
   torch::Tensor state = env.observe();
   r.final_error_m = meanFingertipDistance(state, target);
+  r.error_m.push_back(r.final_error_m);
+  r.authors_error_m.push_back(authorsReachError(state, target));
   while (r.steps < mpc.max_steps && r.final_error_m >= mpc.success_threshold_m) {
     if (stop && stop->load()) {
       r.stopped = true;
@@ -111,8 +115,10 @@ MpcResult ReachPlanner::reach(HandEnvironment& env, const torch::Tensor& target,
     if (on_step) on_step(state, action, next);
     state = next;
     r.final_error_m = meanFingertipDistance(state, target);
+    r.error_m.push_back(r.final_error_m);
+    r.authors_error_m.push_back(authorsReachError(state, target));
   }
-  r.final_authors_error_m = authorsReachError(state, target);
+  r.final_authors_error_m = r.authors_error_m.back();
   r.success = r.final_error_m < mpc.success_threshold_m;
   return r;
 }

@@ -147,20 +147,7 @@ plan::ReachSummary evaluateReachPolicy(ReachTask& task, const PolicyFn& policy,
     ep.authors_error_m = (tips - target.cast<double>()).norm() / 5.0;  // as plan::authorsReachError
     s.per_episode.push_back(ep);
   }
-  s.episodes = episodes;
-  double succ = 0, err = 0, aerr = 0;
-  for (const auto& ep : s.per_episode) {
-    succ += ep.success;
-    err += ep.error_m;
-    aerr += ep.authors_error_m;
-  }
-  s.authors_error_cm = 100.0 * aerr / episodes;
-  s.success_rate = 100.0 * succ / episodes;
-  s.reach_error_cm = 100.0 * err / episodes;
-  if (!ms.empty()) {
-    std::nth_element(ms.begin(), ms.begin() + ms.size() / 2, ms.end());
-    s.ms_per_step = ms[ms.size() / 2];
-  }
+  plan::summarise(&s, std::move(ms));
   return s;
 }
 

@@ -1,9 +1,11 @@
 #include "modex/rl/sac_run.h"
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <string>
 
 #include "modex/core/error.h"
 
@@ -124,9 +126,10 @@ SacRunResult runSac(RlEnv& env, SacAgent& agent, const SacRunConfig& config, con
     window_return = 0;
     char line[256];
     const double rate = (agent.steps() - start_steps) / std::max(1e-9, elapsed() - seconds_before);
-    std::snprintf(line, sizeof(line), "step %ld/%ld  eval success %.0f%%  error %.2f cm  alpha %.3g  %.0f steps/s  eta %.0f s",
-                  p.steps, config.total_steps, p.success_rate, p.error_cm, p.entropy_coef, rate,
-                  (config.total_steps - p.steps) / std::max(1e-9, rate));
+    // no rate yet (the first point, taken before any step of this process): no ETA to give
+    const std::string eta = rate > 0 ? std::to_string(std::lround((config.total_steps - p.steps) / rate)) + " s" : "-";
+    std::snprintf(line, sizeof(line), "step %ld/%ld  eval success %.0f%%  error %.2f cm  alpha %.3g  %.0f steps/s  eta %s",
+                  p.steps, config.total_steps, p.success_rate, p.error_cm, p.entropy_coef, rate, eta.c_str());
     say(line);
   };
 

@@ -8,12 +8,15 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <set>
 #include <sstream>
+
+#include <yaml-cpp/yaml.h>
 
 #include "child_runs.h"
 #include "cli_args.h"
@@ -39,6 +42,46 @@ int plannerThreads(const Args& args) {
                               "--threads");
 }
 
+// A cell's data: config/study/reach.yaml (the authors' volumes where known), or its `quick`
+// entry with --quick true; the command-line flags override either.
+struct StudyVolume {
+  int transitions = 0;
+  int epochs = 0;
+  std::string source;  // whose figures these are, for reach.md
+};
+
+StudyVolume studyVolume(const Args& args, const std::string& hand, Setting setting) {
+  const std::string path = defaultPackageRoot() + "/config/study/reach.yaml";
+  const std::string s = settingName(setting);
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path);
+  } catch (const YAML::Exception& e) {
+    throw Error(path + ": " + e.what());
+  }
+  const bool quick = args.get("quick", "false") == "true";
+  YAML::Node entry = root["quick"][s];
+  StudyVolume v;
+  v.source = "the project's (quick)";
+  if (!quick && root["cells"] && root["cells"][hand] && root["cells"][hand][s]) {
+    entry = root["cells"][hand][s];
+    v.source = entry["source"] ? entry["source"].as<std::string>() : "config/study/reach.yaml";
+  }
+  if (!entry || !entry["transitions"] || !entry["epochs"]) {
+    throw Error(path + ": no transitions and epochs for " + hand + " " + s + " (nor under quick)");
+  }
+  const bool qs = setting == Setting::kQuasiStatic;
+  v.transitions = static_cast<int>(args.number(qs ? "transitions-qs" : "transitions-seq", entry["transitions"].as<int>()));
+  v.epochs = static_cast<int>(args.number(qs ? "epochs-qs" : "epochs-seq", entry["epochs"].as<int>()));
+  if (args.options.count(qs ? "transitions-qs" : "transitions-seq") || args.options.count(qs ? "epochs-qs" : "epochs-seq")) {
+    v.source = "the command line's";
+  }
+  if (v.transitions <= 0 || v.epochs <= 0) {
+    throw Error(hand + " " + s + ": transitions and epochs must be > 0, got " + std::to_string(v.transitions) +
+                " and " + std::to_string(v.epochs));
+  }
+  return v;
+}
 
 // A model kept from an earlier run is reused only if it says it was trained for this
 // group: on this version of the hand's MJCF (checkFor compares the CRC it records; a
@@ -55,8 +98,22 @@ void checkTrainedForCell(const learn::InternalModel& model, std::size_t transiti
   }
 }
 
+// The last two columns: success at 0.75x and 0.5x the hand's threshold (kStricter); empty where a
+// cell has none (rows written before 2026-12-21, and the model-free cells).
 const char* kCsvHeader = "hand,setting,method,success_rate,reach_error_cm,planning_samples,ms_per_step,train_transitions,"
-                         "episodes,authors_error_cm";
+                         "episodes,authors_error_cm,success_rate_0.75x,success_rate_0.5x";
+const std::vector<double> kStricter = {0.75, 0.5};
+
+// A cell file written before the header grew gets the current header; its rows stay as they are.
+void upgradeHeader(const fs::path& cells) {
+  std::ifstream in(cells);
+  std::string first, rest, line;
+  std::getline(in, first);
+  if (first == kCsvHeader) return;
+  while (std::getline(in, line)) rest += line + "\n";
+  in.close();
+  writeFileAtomically(cells, std::string(kCsvHeader) + "\n" + rest);
+}
 
 // The paper's Table 1: S.R. %, R.E. cm, P.S.
 struct PaperCell {
@@ -101,40 +158,34 @@ std::set<std::string> doneMethods(const std::string& csv) {
   return done;
 }
 
-// One (hand, setting) group: models, then every method not yet in its cell file.
-int runGroup(const Args& args, const std::string& hand_name, Setting setting, const fs::path& out) {
-  const HandDescription hand = loadHand(hand_name);
-  const auto sim = SimModel::load(hand);
-  const std::string tag = hand_name + "_" + settingName(setting);
-  const fs::path cells = out / "cells" / (tag + ".csv");
-  const auto methods = splitList(args.get("methods", "fm_rs,fm_bgd,fm_cem,modex,sim_cem"));
-  const auto done = doneMethods(cells.string());
-  std::vector<std::string> pending;
-  for (const auto& m : methods) {
-    if (!done.count(m)) pending.push_back(m);
-  }
-  if (pending.empty()) {
-    std::printf("[%s] all cells done\n", tag.c_str());
-    return 0;
-  }
-  const bool qs = setting == Setting::kQuasiStatic;
-  const int transitions = static_cast<int>(args.number(qs ? "transitions-qs" : "transitions-seq", qs ? 10000 : 20000));
+// A group's data: the exploration its models train on (seed 1) and the held-out states its
+// targets are drawn from (seed 2).
+struct GroupData {
+  TransitionSet data, held_out;
+};
+
+GroupData exploreGroup(std::shared_ptr<const SimModel> sim, Setting setting, int transitions) {
   ExploreConfig e;
   e.setting = setting;
   e.transitions = transitions;
   e.seed = 1;
   e.threads = 1;
-  const TransitionSet data = explore(sim, e);
+  GroupData g;
+  g.data = explore(sim, e);
   e.seed = 2;
   e.transitions = std::max(1000, transitions / 10);
-  const TransitionSet held_out = explore(sim, e);
+  g.held_out = explore(sim, e);
+  return g;
+}
 
-  bool model_based = false;
-  for (const auto& m : pending) model_based = model_based || !isModelFreeMethod(m);
+// The group's forward and inverse models: kept in <out>/models if they were trained for this
+// group, else trained (resumably) and kept.
+plan::ModelSet groupModels(const Args& args, const HandDescription& hand, std::shared_ptr<const SimModel> sim,
+                           Setting setting, const TransitionSet& data, const StudyVolume& volume, const fs::path& out,
+                           const std::string& tag) {
   plan::ModelSet models;
   models.simulator = sim;
   for (auto kind : {learn::ModelKind::kForward, learn::ModelKind::kInverse}) {
-    if (!model_based) break;  // SAC and SAR need no forward or inverse model
     const fs::path path = out / "models" / (tag + "_" + learn::modelKindName(kind) + ".modex");
     std::shared_ptr<learn::InternalModel> model;
     if (fs::exists(path)) {
@@ -153,18 +204,19 @@ int runGroup(const Args& args, const std::string& hand_name, Setting setting, co
       a.options["kind"] = learn::modelKindName(kind);
       learn::TrainConfig cfg = trainConfigFrom(a, setting);
       cfg.learning_rate = args.number("lr", 1e-3);
-      cfg.epochs = static_cast<int>(args.number(qs ? "epochs-qs" : "epochs-seq", qs ? 150 : 30));
+      cfg.epochs = volume.epochs;
       cfg.checkpoint_path = path.string() + ".checkpoint";
-      const learn::TrainResult r = learn::train(data, cfg, {{"explore_seed", 1}, {"transitions", transitions}},
-                                                [&](const learn::EpochReport& rep) {
-                                                  if (rep.epoch % 10 == 0 || rep.epoch == rep.epochs) {
-                                                    std::printf("[%s] %s epoch %d/%d val %.4g eta %.0fs\n", tag.c_str(),
-                                                                learn::modelKindName(kind).c_str(), rep.epoch,
-                                                                rep.epochs, rep.validation_mse_m2, rep.eta_s);
-                                                    std::fflush(stdout);
-                                                  }
-                                                  return true;
-                                                });
+      const learn::TrainResult r =
+          learn::train(data, cfg, {{"explore_seed", 1}, {"transitions", static_cast<long>(data.size())}},
+                       [&](const learn::EpochReport& rep) {
+                         if (rep.epoch % 10 == 0 || rep.epoch == rep.epochs) {
+                           std::printf("[%s] %s epoch %d/%d val %.4g eta %.0fs\n", tag.c_str(),
+                                       learn::modelKindName(kind).c_str(), rep.epoch, rep.epochs,
+                                       rep.validation_mse_m2, rep.eta_s);
+                           std::fflush(stdout);
+                         }
+                         return true;
+                       });
       learn::ModelInfo info = r.info;
       learn::Mlp net = r.net;
       learn::saveModel(path.string(), info, net);
@@ -173,10 +225,59 @@ int runGroup(const Args& args, const std::string& hand_name, Setting setting, co
     }
     (kind == learn::ModelKind::kForward ? models.forward : models.inverse) = model;
   }
+  return models;
+}
+
+// How the study evaluates a model-based method in a cell (the check reruns it the same way).
+plan::ReachEvalConfig cellEvalConfig(const Args& args, plan::Method method, Setting setting, int episodes) {
+  const bool qs = setting == Setting::kQuasiStatic;
+  plan::ReachEvalConfig eval;
+  // the slow cells (MuJoCo as the model; 50k-sample shooting; BGD's 100 gradient steps) get fewer episodes
+  const bool slow = method == plan::Method::kSimCem ||
+                    (!qs && (method == plan::Method::kFmRs || method == plan::Method::kFmBgd));
+  eval.episodes = slow ? std::min(episodes, static_cast<int>(args.number("slow-episodes", 20))) : episodes;
+  eval.max_steps = qs ? 1 : static_cast<int>(args.number("max-steps-seq", 30));
+  eval.seed = 0;
+  eval.stricter = kStricter;
+  return eval;
+}
+
+// One (hand, setting) group: models, then every method not yet in its cell file.
+int runGroup(const Args& args, const std::string& hand_name, Setting setting, const fs::path& out) {
+  const HandDescription hand = loadHand(hand_name);
+  const auto sim = SimModel::load(hand);
+  const std::string tag = hand_name + "_" + settingName(setting);
+  const fs::path cells = out / "cells" / (tag + ".csv");
+  const auto methods = splitList(args.get("methods", "fm_rs,fm_bgd,fm_cem,modex,sim_cem"));
+  const auto done = doneMethods(cells.string());
+  std::vector<std::string> pending;
+  for (const auto& m : methods) {
+    if (!done.count(m)) pending.push_back(m);
+  }
+  if (pending.empty()) {
+    std::printf("[%s] all cells done\n", tag.c_str());
+    return 0;
+  }
+  const bool qs = setting == Setting::kQuasiStatic;
+  const StudyVolume volume = studyVolume(args, hand_name, setting);
+  std::printf("[%s] data: %d transitions, %d epochs (%s)\n", tag.c_str(), volume.transitions, volume.epochs,
+              volume.source.c_str());
+  std::fflush(stdout);
+  const GroupData group = exploreGroup(sim, setting, volume.transitions);
+  const TransitionSet& data = group.data;
+  const TransitionSet& held_out = group.held_out;
+
+  bool model_based = false;
+  for (const auto& m : pending) model_based = model_based || !isModelFreeMethod(m);
+  plan::ModelSet models;
+  models.simulator = sim;
+  // SAC and SAR need no forward or inverse model
+  if (model_based) models = groupModels(args, hand, sim, setting, data, volume, out, tag);
 
   const int episodes = static_cast<int>(args.number("episodes", 100));
   const auto targets = plan::drawTargets(held_out, episodes, 3);
   const bool fresh = !fs::exists(cells);
+  if (!fresh) upgradeHeader(cells);
   std::ofstream csv(cells, std::ios::app);
   if (fresh) csv << kCsvHeader << "\n";
   for (const auto& name : pending) {
@@ -188,7 +289,7 @@ int runGroup(const Args& args, const std::string& hand_name, Setting setting, co
       }
       const ModelFreeCellResult r = runModelFreeCell(args, hand, sim, setting, data, targets, name, out);
       char row[512];
-      std::snprintf(row, sizeof(row), "%s,%s,%s,%.1f,%.3f,%d,%.2f,%ld,%d,%.3f", hand_name.c_str(),
+      std::snprintf(row, sizeof(row), "%s,%s,%s,%.1f,%.3f,%d,%.2f,%ld,%d,%.3f,,", hand_name.c_str(),
                     settingName(setting).c_str(), name.c_str(), r.summary.success_rate, r.summary.reach_error_cm, 0,
                     r.summary.ms_per_step, r.train_transitions, r.summary.episodes, r.summary.authors_error_cm);
       csv << row << "\n";
@@ -198,13 +299,7 @@ int runGroup(const Args& args, const std::string& hand_name, Setting setting, co
       continue;
     }
     const plan::Method method = plan::parseMethod(name);
-    plan::ReachEvalConfig eval;
-    // the slow cells (MuJoCo as the model; 50k-sample shooting; BGD's 100 gradient steps) get fewer episodes
-    const bool slow = method == plan::Method::kSimCem ||
-                      (!qs && (method == plan::Method::kFmRs || method == plan::Method::kFmBgd));
-    eval.episodes = slow ? std::min(episodes, static_cast<int>(args.number("slow-episodes", 20))) : episodes;
-    eval.max_steps = qs ? 1 : static_cast<int>(args.number("max-steps-seq", 30));
-    eval.seed = 0;
+    const plan::ReachEvalConfig eval = cellEvalConfig(args, method, setting, episodes);
     const auto t0 = std::chrono::steady_clock::now();
     plan::PlannerConfig cfg = plan::PlannerConfig::defaults(setting, hand_name);
     cfg.threads = plannerThreads(args);
@@ -219,9 +314,10 @@ int runGroup(const Args& args, const std::string& hand_name, Setting setting, co
           }
         });
     char row[512];
-    std::snprintf(row, sizeof(row), "%s,%s,%s,%.1f,%.3f,%ld,%.2f,%zu,%d,%.3f", hand_name.c_str(),
+    std::snprintf(row, sizeof(row), "%s,%s,%s,%.1f,%.3f,%ld,%.2f,%zu,%d,%.3f,%.1f,%.1f", hand_name.c_str(),
                   settingName(setting).c_str(), name.c_str(), s.success_rate, s.reach_error_cm, s.planning_samples,
-                  s.ms_per_step, data.size(), s.episodes, s.authors_error_cm);
+                  s.ms_per_step, data.size(), s.episodes, s.authors_error_cm, s.success_rate_stricter[0],
+                  s.success_rate_stricter[1]);
     csv << row << "\n";
     csv.flush();
     std::printf("[%s] cell %s\n", tag.c_str(), row);
@@ -302,7 +398,44 @@ void writeReport(const fs::path& out) {
       }
       md << "\n";
     }
-    md << "\n";
+    // which data the model-based rows trained on (config/study/reach.yaml: the authors' where known)
+    md << "\nModels trained on (random-exploration transitions):";
+    for (const auto& h : hands) {
+      for (const auto& m : methods) {
+        const auto* r = find(h, s, m);
+        if (r && !isModelFreeMethod(m)) {
+          md << " " << h << " " << (*r)[7] << ";";
+          break;
+        }
+      }
+    }
+    md << "\n\n";
+    // the stricter thresholds separate the methods where the hand's own saturates
+    bool strict = false;
+    for (const auto& m : methods) {
+      for (const auto& h : hands) {
+        const auto* r = find(h, s, m);
+        strict = strict || (r && r->size() >= 12);
+      }
+    }
+    if (strict) {
+      md << "Success (%) at 0.75x / 0.5x the hand's threshold (same episodes, run on to the stricter one):\n\n"
+         << "| method |";
+      for (const auto& h : hands) md << " " << h << " |";
+      md << "\n|---|";
+      for (size_t i = 0; i < hands.size(); ++i) md << "---|";
+      md << "\n";
+      for (const auto& m : methods) {
+        if (isModelFreeMethod(m)) continue;
+        md << "| " << label.at(m) << " |";
+        for (const auto& h : hands) {
+          const auto* r = find(h, s, m);
+          md << " " << (r && r->size() >= 12 ? (*r)[10] + " / " + (*r)[11] : std::string("-")) << " |";
+        }
+        md << "\n";
+      }
+      md << "\n";
+    }
   }
   // the paper's data-consumption claim, per hand: MoDex's data as a share of SAC's, and both successes
   bool any = false;
@@ -329,6 +462,88 @@ void writeReport(const fs::path& out) {
 void mergeReport(const fs::path& out) {
   MergeLock lock(out / "reach.csv");
   writeReport(out);
+}
+
+// The 95 % Wilson score interval of a success rate of k in n, in [0, 1].
+std::pair<double, double> wilsonInterval(int k, int n) {
+  const double z = 1.96, p = static_cast<double>(k) / n, z2 = z * z;
+  const double centre = (p + z2 / (2 * n)) / (1 + z2 / n);
+  const double half = z / (1 + z2 / n) * std::sqrt(p * (1 - p) / n + z2 / (4.0 * n * n));
+  return {std::max(0.0, centre - half), std::min(1.0, centre + half)};
+}
+
+// `eval reach --check DIR`: reruns the first `--check-episodes` (10) episodes of every
+// model-based cell of DIR/reach.csv with the models in DIR/models (trained again, with the
+// study's seeds, where they are missing) and says whether the stored success rate lies in the
+// rerun's 95 % binomial (Wilson) interval. Writes DIR/reach_check.csv; exits 1 if a cell does not.
+int checkStudy(const Args& args, const fs::path& dir) {
+  const fs::path csv_path = dir / "reach.csv";
+  std::ifstream in(csv_path);
+  if (!in) throw Error("--check: no " + csv_path.string() + " (run `modex eval reach --out " + dir.string() + "` first)");
+  const int check_episodes = static_cast<int>(args.number("check-episodes", 10));
+  if (check_episodes < 1) throw Error("--check-episodes must be >= 1");
+  std::string line;
+  std::getline(in, line);
+  std::map<std::pair<std::string, std::string>, std::vector<std::vector<std::string>>> groups;
+  while (std::getline(in, line)) {
+    const auto f = splitList(line);
+    if (f.size() < 10) throw Error(csv_path.string() + ": a row with " + std::to_string(f.size()) + " fields: " + line);
+    groups[{f[0], f[1]}].push_back(f);
+  }
+  fs::create_directories(dir / "models");
+  std::ostringstream report;
+  report << "hand,setting,method,stored_success_rate,stored_episodes,rerun_success_rate,rerun_episodes,"
+            "interval_low,interval_high,within\n";
+  int checked = 0, outside = 0;
+  for (const auto& [key, rows] : groups) {
+    const auto& [hand_name, setting_name] = key;
+    const HandDescription hand = loadHand(hand_name);
+    const Setting setting = parseSetting(setting_name);
+    const auto sim = SimModel::load(hand);
+    const std::string tag = hand_name + "_" + setting_name;
+    std::vector<const std::vector<std::string>*> model_based;
+    for (const auto& r : rows) {
+      if (isModelFreeMethod(r[2])) {
+        std::printf("[check %s] %s: not rerun (a model-free policy; its curve is in rl_curves/)\n", tag.c_str(),
+                    r[2].c_str());
+      } else {
+        model_based.push_back(&r);
+      }
+    }
+    if (model_based.empty()) continue;
+    StudyVolume volume = studyVolume(args, hand_name, setting);
+    volume.transitions = std::stoi((*model_based.front())[7]);  // the data the row's models saw
+    const GroupData group = exploreGroup(sim, setting, volume.transitions);
+    const plan::ModelSet models = groupModels(args, hand, sim, setting, group.data, volume, dir, tag);
+    const auto targets = plan::drawTargets(group.held_out, static_cast<int>(args.number("episodes", 100)), 3);
+    for (const auto* r : model_based) {
+      const plan::Method method = plan::parseMethod((*r)[2]);
+      plan::ReachEvalConfig eval = cellEvalConfig(args, method, setting, check_episodes);
+      eval.stricter.clear();
+      plan::PlannerConfig cfg = plan::PlannerConfig::defaults(setting, hand_name);
+      cfg.threads = plannerThreads(args);
+      const plan::ReachSummary s = plan::evaluateReach(hand, setting, method, cfg, models, targets, eval);
+      const int k = static_cast<int>(std::lround(s.success_rate * s.episodes / 100.0));
+      const auto [lo, hi] = wilsonInterval(k, s.episodes);
+      const double stored = std::stod((*r)[3]) / 100.0;
+      const bool within = stored >= lo - 1e-9 && stored <= hi + 1e-9;
+      ++checked;
+      outside += !within;
+      char row[256];
+      std::snprintf(row, sizeof(row), "%s,%s,%s,%s,%s,%.1f,%d,%.1f,%.1f,%s", hand_name.c_str(), setting_name.c_str(),
+                    (*r)[2].c_str(), (*r)[3].c_str(), (*r)[8].c_str(), s.success_rate, s.episodes, 100 * lo, 100 * hi,
+                    within ? "yes" : "no");
+      report << row << "\n";
+      std::printf("[check %s] %s: stored %s %% (%s episodes), rerun %.0f %% of %d, 95 %% interval %.0f-%.0f %%: %s\n",
+                  tag.c_str(), (*r)[2].c_str(), (*r)[3].c_str(), (*r)[8].c_str(), s.success_rate, s.episodes,
+                  100 * lo, 100 * hi, within ? "within" : "OUTSIDE");
+      std::fflush(stdout);
+    }
+  }
+  writeFileAtomically(dir / "reach_check.csv", report.str());
+  std::printf("check: %d cells rerun, %d outside their interval; wrote %s\n", checked, outside,
+              (dir / "reach_check.csv").c_str());
+  return outside == 0 ? 0 : 1;
 }
 
 }  // namespace
@@ -421,6 +636,10 @@ int evalAblation(const Args& args) {
 }
 
 int evalReach(const Args& args, char** argv) {
+  if (args.options.count("check")) {
+    const std::string dir = args.get("check", "true");
+    return checkStudy(args, dir == "true" ? "docs/results" : dir);
+  }
   const fs::path out = args.get("out", "docs/results");
   fs::create_directories(out / "cells");
   fs::create_directories(out / "models");

@@ -2,7 +2,10 @@
 // LLM) on a simulated hand with the quasi-static internal model, and check them.
 #include <chrono>
 #include <cstdio>
+#include <fstream>
 #include <memory>
+
+#include <nlohmann/json.hpp>
 
 #include "cli_args.h"
 #include "modex/core/explore.h"
@@ -110,8 +113,12 @@ int gestureCommand(const Args& args) {
     if (!g.trusted() && !sandbox) sandbox = std::make_unique<gesture::CostSandbox>();
   }
   int passed = 0, checked = 0;
+  // --save-poses FILE: each gesture's final pose, for scripts/render_gestures.sh
+  nlohmann::json poses = {{"hand", hand.name}, {"gestures", nlohmann::json::array()}};
   for (const auto& g : gestures) {
     const gesture::GestureTrial t = gesture::tryGestureInSim(sim, planner, conventions, g, 1, sandbox.get());
+    poses["gestures"].push_back({{"name", g.name}, {"passed", t.passed}, {"checked", g.check.has_value()},
+                                 {"qpos", t.final_qpos}});
     std::printf("gesture hand=%s name=%s evaluated_in=%s passed=%s predicted_cost=%.4f final_cost=%.4f steps=%d%s ms_per_step=%.1f\n",
                 hand.name.c_str(), g.name.c_str(), g.trusted() ? "in-process" : "sandbox", g.check ? (t.passed ? "1" : "0") : "- (no check)",
                 t.result.predicted_cost, t.result.final_cost, t.result.steps,
@@ -127,6 +134,10 @@ int gestureCommand(const Args& args) {
       library.save(library_path);
       std::printf("saved '%s' into %s\n", g.name.c_str(), library_path.c_str());
     }
+  }
+  if (args.options.count("save-poses")) {
+    std::ofstream(args.get("save-poses", "")) << poses.dump(1) << "\n";
+    std::printf("wrote the gestures' poses to %s\n", args.get("save-poses", "").c_str());
   }
   if (checked) std::printf("gestures passed %d of %d on %s\n", passed, checked, hand.name.c_str());
   return checked == 0 || passed == checked ? 0 : 1;

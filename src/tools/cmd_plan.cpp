@@ -3,8 +3,11 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <sstream>
 #include <thread>
+
+#include <nlohmann/json.hpp>
 
 #include "cli_args.h"
 #include "python_reference.h"
@@ -254,8 +257,13 @@ int benchSandbox(const Args& args) {
 
 // explore -> train -> reach, in-process: the README's main job.
 int reach(const Args& args) {
-  const HandDescription hand = loadHand(args.get("hand", "allegro"));
+  HandDescription hand = loadHand(args.get("hand", "allegro"));
   const Setting setting = parseSetting(args.get("setting", "quasi_static"));
+  if (args.options.count("skip-frames")) {  // an experiment's knob: how long each action is held
+    const int skip = static_cast<int>(args.number("skip-frames", 0));
+    if (skip <= 0) throw Error("--skip-frames must be > 0, got " + args.get("skip-frames", ""));
+    (setting == Setting::kQuasiStatic ? hand.skip_frames_quasi_static : hand.skip_frames_sequential) = skip;
+  }
   const std::vector<std::string> methods = splitList(args.get("method", "modex,fm_cem"));
   const int transitions = static_cast<int>(args.number("transitions", 5000));
   const int threads = plan::checkedThreads(args.number("threads", plan::hardwareThreads()), "--threads");
@@ -301,16 +309,33 @@ int reach(const Args& args) {
   }
   const auto targets = plan::drawTargets(held_out, eval.episodes, 3);
   plan::pinMathThreads(1);  // the planner's threads each run one GEMM stream
+  // --save-poses FILE: every episode's first and last pose and its target, for scripts/render_reach.sh
+  const std::string poses_path = args.get("save-poses", "");
+  eval.keep_poses = !poses_path.empty();
+  nlohmann::json poses = {{"hand", hand.name}, {"setting", settingName(setting)}, {"frame", hand.hand_frame},
+                          {"threshold_m", hand.success_threshold_m}, {"episodes", nlohmann::json::array()}};
   for (const auto& name : methods) {
     const plan::Method method = plan::parseMethod(name);
     plan::PlannerConfig cfg = plan::PlannerConfig::defaults(setting, hand.name);
     cfg.threads = threads;
     const plan::ReachSummary s = plan::evaluateReach(hand, setting, method, cfg, models, targets, eval);
+    for (size_t e = 0; e < s.per_episode.size() && eval.keep_poses; ++e) {
+      const auto& ep = s.per_episode[e];
+      const torch::Tensor t = targets[e].to(torch::kFloat64).contiguous();
+      poses["episodes"].push_back({{"method", name}, {"episode", e}, {"success", ep.success},
+                                   {"error_cm", 100 * ep.error_m}, {"steps", ep.steps},
+                                   {"start_qpos", ep.start_qpos}, {"final_qpos", ep.final_qpos},
+                                   {"target", std::vector<double>(t.data_ptr<double>(), t.data_ptr<double>() + t.numel())}});
+    }
     std::printf("reach hand=%s setting=%s method=%s episodes=%d success_rate=%.0f%% reach_error_cm=%.2f "
                 "authors_error_cm=%.2f planning_samples=%ld ms_per_step=%.1f train_transitions=%zu\n",
                 hand.name.c_str(), settingName(setting).c_str(), name.c_str(), s.episodes, s.success_rate,
                 s.reach_error_cm, s.authors_error_cm, s.planning_samples, s.ms_per_step, data.size());
     std::fflush(stdout);
+  }
+  if (eval.keep_poses) {
+    std::ofstream(poses_path) << poses.dump(1) << "\n";
+    std::printf("wrote the episodes' poses to %s\n", poses_path.c_str());
   }
   std::printf("[%5.1fs] done. reach_error_cm: mean over fingertips of the fingertip-target distance; "
               "success: below %.2f cm\n", seconds(), 100 * hand.success_threshold_m);

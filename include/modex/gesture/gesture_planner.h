@@ -63,6 +63,7 @@ struct GestureTrial {
   bool passed = false;  // false too when the gesture has no check
   CheckOutcome check;
   GestureResult result;
+  std::vector<double> final_qpos;  // the simulated hand's pose at the end (pictures: scripts/render_gestures.sh)
 };
 // A gesture that is not trusted() (saved from an LLM or a request) runs in
 // `sandbox`; without one it is refused.

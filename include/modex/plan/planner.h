@@ -135,12 +135,15 @@ class Optimizer {
   // Between MPC steps: keep what is useful of the last solution.
   virtual void shift() {}
   virtual void resetMemory() {}
+  // A fresh random stream: an episode seeded on its own plans the same whatever ran before it.
+  virtual void reseed(std::uint64_t /*seed*/) {}
 };
 
 class CemOptimizer : public Optimizer {
  public:
   explicit CemOptimizer(PlannerConfig config);
   PlanResult plan(const torch::Tensor& start, Dynamics& dynamics, Cost& cost, const Prior* prior) override;
+  void reseed(std::uint64_t seed) override;
   void shift() override;
   void resetMemory() override { mean_ = torch::Tensor(); }
 
@@ -156,6 +159,7 @@ class RandomShooting : public Optimizer {
  public:
   explicit RandomShooting(PlannerConfig config);
   PlanResult plan(const torch::Tensor& start, Dynamics& dynamics, Cost& cost, const Prior* prior) override;
+  void reseed(std::uint64_t seed) override;
 
  private:
   PlannerConfig cfg_;
@@ -167,6 +171,7 @@ class BatchGradientDescent : public Optimizer {
  public:
   explicit BatchGradientDescent(PlannerConfig config);
   PlanResult plan(const torch::Tensor& start, Dynamics& dynamics, Cost& cost, const Prior* prior) override;
+  void reseed(std::uint64_t seed) override;
 
  private:
   PlannerConfig cfg_;

@@ -17,6 +17,8 @@ struct ReachEpisode {
   double error_m = 0;          // mean over fingertips of fingertip-target distance
   double authors_error_m = 0;  // ||concatenated error|| / 5, as the authors' code
   double ms_per_step = 0;
+  std::vector<bool> success_stricter;  // one per ReachEvalConfig::stricter fraction
+  std::vector<double> start_qpos, final_qpos;  // with ReachEvalConfig::keep_poses: the hand's first and last pose
 };
 
 struct ReachSummary {
@@ -27,7 +29,12 @@ struct ReachSummary {
   double ms_per_step = 0;         // median over all planning steps
   long planning_samples = 0;      // per planning step
   std::vector<ReachEpisode> per_episode;
+  std::vector<double> stricter;                // the fractions of the hand's threshold ...
+  std::vector<double> success_rate_stricter;   // ... and the success rate (%) below each
 };
+
+// Success rate, mean errors and median step time of `s.per_episode` (and the stricter rates).
+void summarise(ReachSummary* s, std::vector<double> step_ms);
 
 struct ActuatorFault {
   int actuator = 0;  // index into the hand's actuators
@@ -40,6 +47,11 @@ struct ReachEvalConfig {
   int max_steps = 0;     // 0: 1 quasi-static (single step), 50 sequential (an exploration episode)
   std::uint64_t seed = 0;
   std::vector<ActuatorFault> faults;  // on the simulated hand for every episode (the adaptation study)
+  // Fractions (< 1) of the hand's threshold to report success at too (the stricter tables). An
+  // episode then runs on until the strictest is met; the threshold's own figures are read where it
+  // was first met, where the episode would have stopped (the trajectory up to there is the same).
+  std::vector<double> stricter;
+  bool keep_poses = false;  // keep each episode's first and last qpos (pictures: scripts/render_reach.sh)
 };
 
 // Targets: `count` next states picked (seeded) from held-out exploration data.

@@ -42,6 +42,8 @@ struct MpcResult {
   int steps = 0;
   double final_error_m = 0;      // mean fingertip distance to the target
   double final_authors_error_m = 0;
+  std::vector<double> error_m;          // mean fingertip distance before the first step and after each
+  std::vector<double> authors_error_m;  // the same states' authors' error
   std::vector<double> step_ms;   // planning time per step
   long samples_per_step = 0;
 };
@@ -74,6 +76,7 @@ class ReachPlanner {
   // passed since the last plan (each shifts the kept solution by one), or start afresh.
   void shiftWarmStart(int steps);
   void resetWarmStart();
+  void reseed(std::uint64_t seed);  // the optimiser's random stream
   Method method() const { return method_; }
   const PlannerConfig& config() const { return config_; }
   Dynamics& dynamics() { return *dynamics_; }
