@@ -641,8 +641,6 @@ int evalReach(const Args& args, char** argv) {
     return checkStudy(args, dir == "true" ? "docs/results" : dir);
   }
   const fs::path out = args.get("out", "docs/results");
-  fs::create_directories(out / "cells");
-  fs::create_directories(out / "models");
   const auto hands = splitList(args.get("hands", "robotiq,allegro,shadow,myohand"));
   const auto settings = splitList(args.get("settings", "quasi_static,sequential"));
   for (const auto& h : hands) loadHand(h);  // bad input fails before any work
@@ -654,6 +652,8 @@ int evalReach(const Args& args, char** argv) {
   if (args.number("jobs", 2) < 1) throw Error("--jobs must be >= 1");
   const int threads = plannerThreads(args);  // bad input fails before any work
   plan::pinMathThreads(1);  // the planner's threads each run one GEMM stream
+  fs::create_directories(out / "cells");
+  fs::create_directories(out / "models");
 
   if (args.options.count("group")) {  // a child: one group
     const auto g = splitList(args.get("group", ""));

@@ -1,9 +1,14 @@
 // `rosrun modex modex <subcommand>`: the work that needs no ROS master.
 #include <unistd.h>
 
+#include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
+#include <iterator>
+#include <set>
+#include <string>
 
 #include "cli_args.h"
 #include "modex/gesture/check.h"
@@ -70,6 +75,8 @@ const char* kUsage =
     "  eval reach [--out docs/results] [--hands a,b] [--settings S,T] [--methods m,n] [--episodes 100]\n"
     "        [--jobs 2] [--threads cores/jobs] [--transitions-qs N] [--transitions-seq N] [--epochs-qs E] [--epochs-seq E]\n"
     "        [--methods sac,sar: --rl-ratio 10 (x the cell's data) | --rl-steps N] [--rl-seed 0] [--rl-eval-every N]\n"
+    "        [--rl-lr 3e-4] [--rl-batch 256] [--rl-gamma 0.99] [--rl-learning-starts 100] [--max-steps-seq 30]\n"
+    "        [--slow-episodes 20]\n"
     "        [--rl-eval-episodes 20] [--sar-play 0.25] [--sar-episodes 200] [--sar-variance 0.8 | --sar-synergies K]\n"
     "        [--sar-phi 0.66] [--quick true (10k/20k transitions everywhere; config/study/reach.yaml)]\n"
     "  eval reach --check DIR [--check-episodes 10]\n"
@@ -104,10 +111,29 @@ const char* kUsage =
     "                                reach error against planning samples and CEM iterations\n"
     "  gesture [--hand allegro] [--names ok,scissors|all] [--forward fm.modex --inverse im.modex | --transitions N]\n"
     "        [--text \"a request\" --llm-url URL --llm-model M [--llm-key-env OPENAI_API_KEY] [--save name]]\n"
+    "        [--llm-timeout S] [--llm-retries N] [--check-as ok (a library check for --text)] [--replace true]\n"
     "        [--library file.yaml] [--steps 3] [--bidirectional true] [--correct-offset true] [--return-to-best true]\n"
     "        [--threads all cores] [--save-poses FILE (each final pose, scripts/render_gestures.sh)]\n"
     "                                realise gestures in sim with the quasi-static model and check their geometry\n"
-    "  gesture prompt [--hand H] [--request text]   the few-shot prompt an LLM is sent\n";
+    "  gesture prompt [--hand H] [--request text]   the few-shot prompt an LLM is sent\n"
+    "studies (eval reach, eval inhand, eval ablation, ablation data) on a cluster, one cell a process:\n"
+    "        [--list-cells true | --cell K | --merge-only true]   (README: Studies on a cluster)\n"
+    "any subcommand: --help prints this; an option not listed here is refused\n";
+
+// Options only the tool gives itself (a study's child processes), not listed above.
+const char* kChildOptions[] = {"group", "run"};
+
+// The options kUsage lists (every "--name" in it) and the children's.
+std::set<std::string> knownOptions() {
+  std::set<std::string> known(std::begin(kChildOptions), std::end(kChildOptions));
+  const std::string usage = kUsage;
+  for (size_t at = usage.find("--"); at != std::string::npos; at = usage.find("--", at + 2)) {
+    size_t end = at + 2;
+    while (end < usage.size() && (std::isalnum(static_cast<unsigned char>(usage[end])) || usage[end] == '-')) ++end;
+    if (end > at + 2) known.insert(usage.substr(at + 2, end - at - 2));
+  }
+  return known;
+}
 
 int hands() {
   for (const auto& name : knownHands()) {
@@ -186,6 +212,17 @@ int main(int argc, char** argv) {
   try {
     const std::string cmd = argv[1];
     Args args(argc, argv, 1);
+    if (args.options.count("help") || std::find(args.words.begin(), args.words.end(), "-h") != args.words.end()) {
+      std::fputs(kUsage, stdout);
+      return 0;
+    }
+    // a mistyped option must not be silently ignored (a study would run for hours without it)
+    const std::set<std::string> known = knownOptions();
+    for (const auto& [key, value] : args.options) {
+      if (!known.count(key)) {
+        throw modex::Error("unknown option --" + key + " (`modex --help` lists the options of every subcommand)");
+      }
+    }
     if (cmd == "hands") return hands();
     if (cmd == "check") return check(args);
     if (cmd == "bench" && args.words.size() >= 2 && args.words[1] == "sim") return benchSim(args);
