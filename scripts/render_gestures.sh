@@ -1,27 +1,37 @@
 #!/usr/bin/env bash
 # The library's gestures on every hand as a grid of offscreen renders: docs/images/gestures_<hand>.png.
 # For each hand: `modex gesture` realises the hand's library gestures in sim (quasi-static models
-# trained on 10,000 random transitions, as docs/results/gestures.txt) and saves each final
-# pose; render_poses draws them. Needs a built workspace and libegl-dev + libgl1-mesa-dri.
-# Usage: bash scripts/render_gestures.sh [hands (default: allegro shadow myohand xhand; Robotiq has no gesture conventions)]
+# trained on 10,000 random transitions, as docs/results/gestures.txt) and saves each final pose
+# in docs/images/poses/; render_poses draws them. Needs a built workspace and libegl-dev +
+# libgl1-mesa-dri.
+# Usage: bash scripts/render_gestures.sh [--render-only] [hands]
+#   hands: default allegro shadow myohand xhand (Robotiq has no gesture conventions);
+#   --render-only: draw the poses kept in docs/images/poses/ again, without planning
 set -euo pipefail
 SRC="$(cd "$(dirname "$0")/.." && pwd)"
 WS="${MODEX_WS:-$SRC.ws}"
+RENDER_ONLY=false
+if [ "${1:-}" = "--render-only" ]; then RENDER_ONLY=true; shift; fi
 HANDS="${*:-allegro shadow myohand xhand}"
+POSES="$SRC/docs/images/poses"
+mkdir -p "$POSES"
 TMP="$(mktemp -d)"
 trap 'rm -rf "$TMP"' EXIT
 bash "$SRC/scripts/build_render_poses.sh" "$WS" "$TMP/render_poses"
 for hand in $HANDS; do
   echo "== $hand"
-  "$WS/devel/lib/modex/modex" gesture --hand "$hand" --transitions 10000 --save-poses "$TMP/$hand.json" | grep -E "^gesture|passed" || true
+  json="$POSES/gestures_$hand.json"
+  if [ "$RENDER_ONLY" = false ]; then
+    "$WS/devel/lib/modex/modex" gesture --hand "$hand" --transitions 10000 --save-poses "$json" | grep -E "^gesture|passed" || true
+  fi
   case "$hand" in  # azimuth elevation distance (0: from the fingers' size): the palm's side
     myohand) view="100 -20 0" ;;
-    xhand) view="180 -35 0" ;;
+    xhand) view="270 -30 0" ;;
     *) view="180 -20 0" ;;
   esac
   # shellcheck disable=SC2086
-  "$TMP/render_poses" gestures "$TMP/$hand.json" "$TMP/${hand}_" $view >/dev/null
-  names=$(/usr/bin/python3 -c "import json,sys; print(' '.join(g['name'] for g in json.load(open(sys.argv[1]))['gestures']))" "$TMP/$hand.json")
+  "$TMP/render_poses" gestures "$json" "$TMP/${hand}_" $view >/dev/null
+  names=$(/usr/bin/python3 -c "import json,sys; print(' '.join(g['name'] for g in json.load(open(sys.argv[1]))['gestures']))" "$json")
   ppms=()
   for n in $names; do ppms+=("$TMP/${hand}_$n.ppm"); done
   /usr/bin/python3 "$SRC/scripts/ppm_to_png.py" --cols 3 "$SRC/docs/images/gestures_$hand.png" "${ppms[@]}"

@@ -5,7 +5,7 @@
 //   render_poses gestures POSES.json OUT_PREFIX [azimuth elevation distance]
 //   render_poses reach POSES.json OUT_PREFIX [azimuth elevation distance]
 // reach: for the first episode, the start pose and the final pose, each with the target
-// fingertips drawn as red spheres (the reached fingertips as green ones on the final pose).
+// fingertips drawn as yellow spheres.
 #include <mujoco/mujoco.h>
 
 #include <Eigen/Core>
@@ -55,13 +55,13 @@ class Renderer {
               const std::string& path) {
     cam_.type = mjCAMERA_FREE;
     for (int k = 0; k < 3; ++k) cam_.lookat[k] = centre[k];
-    cam_.distance = view_.distance > 0 ? view_.distance : 3.0 * size;
+    cam_.distance = view_.distance > 0 ? view_.distance : 2.8 * size;
     cam_.azimuth = view_.azimuth;
     cam_.elevation = view_.elevation;
     mjv_updateScene(m_, const_cast<mjData*>(d), &opt_, nullptr, &cam_, mjCAT_ALL, &scn_);
     for (const auto& [p, rgba] : spheres) {
       if (scn_.ngeom >= scn_.maxgeom) break;
-      const mjtNum sz[3] = {0.006, 0.006, 0.006}, pos[3] = {p.x(), p.y(), p.z()};
+      const mjtNum sz[3] = {0.008, 0.008, 0.008}, pos[3] = {p.x(), p.y(), p.z()};
       const mjtNum mat[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
       mjvGeom* g = scn_.geoms + scn_.ngeom++;
       mjv_initGeom(g, mjGEOM_SPHERE, sz, pos, mat, rgba.data());
@@ -112,7 +112,7 @@ std::vector<Eigen::Vector3d> toWorld(const mjModel* m, const mjData* d, const st
 
 // The centre and size of the view: the fingers, i.e. each fingertip site and the bodies of
 // its finger (four links up the tree, short of the world), in the world.
-std::pair<Eigen::Vector3d, double> framing(const modex::SimHand& hand) {
+void fingerBounds(const modex::SimHand& hand, Eigen::Vector3d* lo, Eigen::Vector3d* hi) {
   const mjModel* m = hand.model().mj();
   const mjData* d = hand.mjdata();
   std::vector<Eigen::Vector3d> points;
@@ -124,12 +124,20 @@ std::pair<Eigen::Vector3d, double> framing(const modex::SimHand& hand) {
       points.emplace_back(d->xpos[3 * b], d->xpos[3 * b + 1], d->xpos[3 * b + 2]);
     }
   }
-  Eigen::Vector3d lo = points.front(), hi = points.front();
   for (const auto& p : points) {
-    lo = lo.cwiseMin(p);
-    hi = hi.cwiseMax(p);
+    *lo = lo->cwiseMin(p);
+    *hi = hi->cwiseMax(p);
   }
+}
+
+std::pair<Eigen::Vector3d, double> framing(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
   return {0.5 * (lo + hi), std::max(0.05, 0.5 * (hi - lo).norm())};
+}
+
+std::pair<Eigen::Vector3d, double> framing(const modex::SimHand& hand) {
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e9), hi = Eigen::Vector3d::Constant(-1e9);
+  fingerBounds(hand, &lo, &hi);
+  return framing(lo, hi);
 }
 
 }  // namespace
@@ -155,8 +163,13 @@ int main(int argc, char** argv) {
     mjData* d = hand.mjdata();
     Renderer renderer(m, view);
     if (what == "gestures") {
-      setPose(m, d, poses.at("gestures").at(0).at("qpos").get<std::vector<double>>());
-      const auto [centre, size] = framing(hand);  // one framing for the whole grid
+      // one framing for the whole grid: every pose's fingers in view
+      Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e9), hi = Eigen::Vector3d::Constant(-1e9);
+      for (const auto& g : poses.at("gestures")) {
+        setPose(m, d, g.at("qpos").get<std::vector<double>>());
+        fingerBounds(hand, &lo, &hi);
+      }
+      const auto [centre, size] = framing(lo, hi);
       for (const auto& g : poses.at("gestures")) {
         setPose(m, d, g.at("qpos").get<std::vector<double>>());
         const std::string name = g.at("name").get<std::string>();
@@ -169,20 +182,24 @@ int main(int argc, char** argv) {
       const auto& ep = poses.at("episodes").at(0);
       const std::string frame = poses.at("frame").get<std::string>();
       const std::vector<double> target = ep.at("target").get<std::vector<double>>();
-      const Eigen::Vector4f red(0.9f, 0.1f, 0.1f, 1.0f), green(0.1f, 0.8f, 0.2f, 1.0f);
+      const Eigen::Vector4f yellow(1.0f, 0.85f, 0.0f, 0.9f);  // the targets: yellow (the tip sites are red)
+      Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e9), hi = Eigen::Vector3d::Constant(-1e9);
+      setPose(m, d, ep.at("final_qpos").get<std::vector<double>>());
+      fingerBounds(hand, &lo, &hi);
       setPose(m, d, ep.at("start_qpos").get<std::vector<double>>());
-      const auto [centre, size] = framing(hand);
+      fingerBounds(hand, &lo, &hi);
+      const auto [centre, size] = framing(lo, hi);
       std::vector<std::pair<Eigen::Vector3d, Eigen::Vector4f>> marks;
-      for (const auto& p : toWorld(m, d, frame, target)) marks.emplace_back(p, red);
-      renderer.render(d, centre, size, marks, "start (red: the target fingertips)", prefix + "start.ppm");
+      for (const auto& p : toWorld(m, d, frame, target)) marks.emplace_back(p, yellow);
+      renderer.render(d, centre, size, marks, "start; yellow: the target tips", prefix + "start.ppm");
       setPose(m, d, ep.at("final_qpos").get<std::vector<double>>());
       // the hand frame may move (a wrist): the target is where it is in the hand frame now
       marks.clear();
-      for (const auto& p : toWorld(m, d, frame, target)) marks.emplace_back(p, red);
+      for (const auto& p : toWorld(m, d, frame, target)) marks.emplace_back(p, yellow);
       char label[160];
-      std::snprintf(label, sizeof(label), "%s after %d steps: error %.2f cm (%s)",
-                    ep.at("method").get<std::string>().c_str(), ep.at("steps").get<int>(),
-                    ep.at("error_cm").get<double>(), ep.at("success").get<bool>() ? "success" : "no success");
+      std::snprintf(label, sizeof(label), "%s, %d step%s: %.2f cm%s", ep.at("method").get<std::string>().c_str(),
+                    ep.at("steps").get<int>(), ep.at("steps").get<int>() == 1 ? "" : "s",
+                    ep.at("error_cm").get<double>(), ep.at("success").get<bool>() ? " (success)" : "");
       renderer.render(d, centre, size, marks, label, prefix + "final.ppm");
     } else {
       throw modex::Error("the first argument is gestures or reach, not '" + what + "'");

@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -491,6 +492,14 @@ int checkStudy(const Args& args, const fs::path& dir) {
     groups[{f[0], f[1]}].push_back(f);
   }
   fs::create_directories(dir / "models");
+  std::optional<std::set<std::string>> only;  // --methods: check these cells only
+  if (args.options.count("methods")) {
+    only.emplace();
+    for (const auto& m : splitList(args.get("methods", ""))) {
+      if (!isModelFreeMethod(m)) plan::parseMethod(m);  // an unknown name is refused, naming the known ones
+      only->insert(m);
+    }
+  }
   std::ostringstream report;
   report << "hand,setting,method,stored_success_rate,stored_episodes,rerun_success_rate,rerun_episodes,"
             "interval_low,interval_high,within\n";
@@ -503,6 +512,7 @@ int checkStudy(const Args& args, const fs::path& dir) {
     const std::string tag = hand_name + "_" + setting_name;
     std::vector<const std::vector<std::string>*> model_based;
     for (const auto& r : rows) {
+      if (only && !only->count(r[2])) continue;
       if (isModelFreeMethod(r[2])) {
         std::printf("[check %s] %s: not rerun (a model-free policy; its curve is in rl_curves/)\n", tag.c_str(),
                     r[2].c_str());

@@ -79,7 +79,7 @@ const char* kUsage =
     "        [--slow-episodes 20]\n"
     "        [--rl-eval-episodes 20] [--sar-play 0.25] [--sar-episodes 200] [--sar-variance 0.8 | --sar-synergies K]\n"
     "        [--sar-phi 0.66] [--quick true (10k/20k transitions everywhere; config/study/reach.yaml)]\n"
-    "  eval reach --check DIR [--check-episodes 10]\n"
+    "  eval reach --check DIR [--check-episodes 10] [--methods m,n (those cells only)]\n"
     "                                rerun each model-based cell's first episodes with DIR's models; is the\n"
     "                                stored success rate in the rerun's 95 % interval? DIR/reach_check.csv\n"
     "                                the paper's Table 1 study, resumable; reach.csv and reach.md\n"
