@@ -5,6 +5,7 @@
   ablation_budget_*.csv      -> ablation_budget_*.png (Fig. 4(b) and the appendix)
   reach.csv, rl_curves/      -> data_consumption.png (success against training transitions, per hand)
   inhand.csv                 -> inhand_<task>.png (success against transitions, log axis, the paper's points)
+Each figure's footer names this command and the commit it was made at.
 """
 import csv
 import glob
@@ -14,6 +15,27 @@ import sys
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+
+
+def provenance():
+    """The command and commit a figure came from, for its footer."""
+    import subprocess
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # the repository
+    try:
+        sha = subprocess.run(["git", "-C", here, "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", here, "status", "--porcelain", "--", "docs/results", "scripts"],
+                               capture_output=True, text=True).stdout.strip()
+        sha += " + uncommitted changes" if dirty else ""
+    except (OSError, subprocess.CalledProcessError):
+        sha = "unknown (not a git checkout)"
+    return "made by /usr/bin/python3 scripts/plot_results.py %s at commit %s" % (OUT, sha)
+
+
+def save(fig, path, dpi):
+    """Saves a figure with a footer naming the command and commit that made it."""
+    fig.text(0.995, 0.004, provenance(), ha="right", va="bottom", fontsize=6, color="0.45")
+    fig.savefig(path, dpi=dpi)
 
 
 def rows(path):
@@ -39,7 +61,7 @@ def data_volume(out):
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "data_volume.png"), dpi=120)
+    save(fig, os.path.join(out, "data_volume.png"), dpi=120)
 
 
 def budget(out):
@@ -63,7 +85,7 @@ def budget(out):
             ax.legend()
         fig.suptitle("Reach error against planning budget: %s %s" % (r[0]["hand"], r[0]["setting"]))
         fig.tight_layout()
-        fig.savefig(path[:-4] + ".png", dpi=120)
+        save(fig, path[:-4] + ".png", dpi=120)
 
 
 def consumption(out):
@@ -104,7 +126,7 @@ def consumption(out):
         axes[0].legend(list(seen.values()), list(seen.keys()), fontsize=7, loc="lower left")
     fig.suptitle("Data consumption, sequential reach: model-free learning curves against the model-based methods' data")
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "data_consumption.png"), dpi=110)
+    save(fig, os.path.join(out, "data_consumption.png"), dpi=110)
     plt.close(fig)
 
 
@@ -168,7 +190,7 @@ def inhand(out):
         ax2.set_title("objects dropped")
         ax.legend(fontsize=8)
         fig.tight_layout()
-        fig.savefig(os.path.join(out, "inhand_%s.png" % task), dpi=110)
+        save(fig, os.path.join(out, "inhand_%s.png" % task), dpi=110)
         plt.close(fig)
 
 
@@ -202,7 +224,7 @@ def adaptation(out):
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "adaptation.png"), dpi=110)
+    save(fig, os.path.join(out, "adaptation.png"), dpi=110)
     plt.close(fig)
 
 
@@ -259,12 +281,15 @@ def adaptation_online(out):
             if row == 0 and col == 0:
                 ax.legend(fontsize=6)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "adaptation_online.png"), dpi=110)
+    save(fig, os.path.join(out, "adaptation_online.png"), dpi=110)
     plt.close(fig)
 
 
+OUT = "docs/results"
+
 if __name__ == "__main__":
     out = sys.argv[1] if len(sys.argv) > 1 else "docs/results"
+    OUT = out
     data_volume(out)
     budget(out)
     consumption(out)
