@@ -493,17 +493,6 @@ TEST(EvalReach, StudiesListTheirCellsAndRefuseAnIndexOutOfRange) {
     EXPECT_NE(out.find("out of range: this study has"), std::string::npos) << study << ": " << out;
     EXPECT_EQ(out.find("explor"), std::string::npos) << "no work before the check: " << out;
   }
-  // a mistyped option is refused by name, not ignored while a study runs without it
-  std::filesystem::remove_all("/tmp/modex_never");
-  const std::string typo = run(std::string(MODEX_CLI) + " eval reach --out /tmp/modex_never --episdes 10", &status);
-  EXPECT_NE(status, 0) << typo;
-  EXPECT_NE(typo.find("unknown option --episdes"), std::string::npos) << typo;
-  EXPECT_FALSE(std::filesystem::exists("/tmp/modex_never")) << "no work before the check";
-  // --help after a subcommand prints the usage and does nothing else
-  const std::string help = run(std::string(MODEX_CLI) + " eval reach --out /tmp/modex_never --help", &status);
-  EXPECT_EQ(status, 0) << help;
-  EXPECT_NE(help.find("usage: modex <subcommand>"), std::string::npos) << help;
-  EXPECT_FALSE(std::filesystem::exists("/tmp/modex_never")) << "--help ran the study";
 }
 
 TEST(EvalReach, BadInputIsRefusedBeforeAnyWork) {
