@@ -8,16 +8,9 @@
 #   hands: default allegro shadow myohand xhand (Robotiq has no gesture conventions);
 #   --render-only: draw the poses kept in docs/images/poses/ again, without planning
 set -euo pipefail
-SRC="$(cd "$(dirname "$0")/.." && pwd)"
-WS="${MODEX_WS:-$SRC.ws}"
-RENDER_ONLY=false
-if [ "${1:-}" = "--render-only" ]; then RENDER_ONLY=true; shift; fi
+# shellcheck source=render_common.sh
+source "$(dirname "$0")/render_common.sh"
 HANDS="${*:-allegro shadow myohand xhand}"
-POSES="$SRC/docs/images/poses"
-mkdir -p "$POSES"
-TMP="$(mktemp -d)"
-trap 'rm -rf "$TMP"' EXIT
-bash "$SRC/scripts/build_render_poses.sh" "$WS" "$TMP/render_poses"
 for hand in $HANDS; do
   echo "== $hand"
   json="$POSES/gestures_$hand.json"

@@ -5,16 +5,9 @@
 # docs/images/poses/; render_poses draws them. Needs a built workspace and libegl-dev +
 # libgl1-mesa-dri. Usage: bash scripts/render_reach.sh [--render-only] [hand (default: allegro)]
 set -euo pipefail
-SRC="$(cd "$(dirname "$0")/.." && pwd)"
-WS="${MODEX_WS:-$SRC.ws}"
-RENDER_ONLY=false
-if [ "${1:-}" = "--render-only" ]; then RENDER_ONLY=true; shift; fi
+# shellcheck source=render_common.sh
+source "$(dirname "$0")/render_common.sh"
 HAND="${1:-allegro}"
-POSES="$SRC/docs/images/poses"
-mkdir -p "$POSES"
-TMP="$(mktemp -d)"
-trap 'rm -rf "$TMP"' EXIT
-bash "$SRC/scripts/build_render_poses.sh" "$WS" "$TMP/render_poses"
 for setting in quasi_static sequential; do
   json="$POSES/reach_${HAND}_$setting.json"
   if [ "$RENDER_ONLY" = false ]; then
