@@ -111,8 +111,11 @@ TEST(SimHandNode, LockstepEpisodesAreExactlyRepeatable) {
   const double t_reset = r.response.state.header.stamp.toSec();
   const auto first = step(a, 20);
   ASSERT_TRUE(first.response.success) << first.response.message;
-  // 20 steps x 5 frames x 2 ms of simulated time
-  EXPECT_NEAR(first.response.state.header.stamp.toSec() - t_reset, 0.2, 1e-6);
+  // 20 steps of the hand's sequential step (MyoHand: 25 frames x 2 ms) of simulated time
+  const auto info = call<modex::GetHandInfo>("/ls/get_info").response;
+  ASSERT_GT(info.skip_frames_sequential, 0);
+  EXPECT_NEAR(first.response.state.header.stamp.toSec() - t_reset, 20 * info.skip_frames_sequential * info.timestep, 1e-6);
+  EXPECT_NEAR(20 * info.skip_frames_sequential * info.timestep, 1.0, 1e-9) << "MyoHand's step is the paper's 50 ms";
   EXPECT_GT(tipDistance(first.response.state, r.response.state), 1e-3) << "the action should move the hand";
   call("/ls/reset", r);
   const auto second = step(a, 20);
