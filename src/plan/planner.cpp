@@ -194,12 +194,14 @@ double msSince(std::chrono::steady_clock::time_point t0) {
 
 namespace {
 const std::vector<int64_t> kSampleDim{0};
+// Every optimiser's random stream: seeded at construction, and again per episode (reseed).
+torch::Generator cpuGenerator(std::uint64_t seed) { return at::make_generator<at::CPUGeneratorImpl>(seed); }
 }  // namespace
 
-void CemOptimizer::reseed(std::uint64_t seed) { gen_ = at::make_generator<at::CPUGeneratorImpl>(seed); }
+void CemOptimizer::reseed(std::uint64_t seed) { gen_ = cpuGenerator(seed); }
 
 CemOptimizer::CemOptimizer(PlannerConfig config)
-    : cfg_(config), gen_(at::make_generator<at::CPUGeneratorImpl>(config.seed)) {}
+    : cfg_(config), gen_(cpuGenerator(config.seed)) {}
 
 PlanResult CemOptimizer::plan(const torch::Tensor& start, Dynamics& dyn, Cost& cost, const Prior* prior) {
   torch::NoGradGuard no_grad;
@@ -290,10 +292,10 @@ void CemOptimizer::shift() {
 }
 
 // ---------------------------------------------------------------- random shooting
-void RandomShooting::reseed(std::uint64_t seed) { gen_ = at::make_generator<at::CPUGeneratorImpl>(seed); }
+void RandomShooting::reseed(std::uint64_t seed) { gen_ = cpuGenerator(seed); }
 
 RandomShooting::RandomShooting(PlannerConfig config)
-    : cfg_(config), gen_(at::make_generator<at::CPUGeneratorImpl>(config.seed)) {}
+    : cfg_(config), gen_(cpuGenerator(config.seed)) {}
 
 PlanResult RandomShooting::plan(const torch::Tensor& start, Dynamics& dyn, Cost& cost, const Prior*) {
   torch::NoGradGuard no_grad;
@@ -326,10 +328,10 @@ PlanResult RandomShooting::plan(const torch::Tensor& start, Dynamics& dyn, Cost&
 }
 
 // ---------------------------------------------------------------- batch gradient descent
-void BatchGradientDescent::reseed(std::uint64_t seed) { gen_ = at::make_generator<at::CPUGeneratorImpl>(seed); }
+void BatchGradientDescent::reseed(std::uint64_t seed) { gen_ = cpuGenerator(seed); }
 
 BatchGradientDescent::BatchGradientDescent(PlannerConfig config)
-    : cfg_(config), gen_(at::make_generator<at::CPUGeneratorImpl>(config.seed)) {}
+    : cfg_(config), gen_(cpuGenerator(config.seed)) {}
 
 PlanResult BatchGradientDescent::plan(const torch::Tensor& start, Dynamics& dyn, Cost& cost, const Prior*) {
   const auto t0 = std::chrono::steady_clock::now();
