@@ -187,6 +187,9 @@ target_link_libraries(trainer_node modex_ros modex_learn)
 add_executable(planner_node src/nodes/planner_node.cpp src/nodes/reorient_service.cpp
   src/nodes/adaptation_monitor.cpp)
 target_link_libraries(planner_node modex_ros modex_plan modex_gesture)
+# drives planner_node and sim_hand_node through the online adaptation study (adaptation_online.launch)
+add_executable(online_adaptation_study_node src/nodes/online_adaptation_study_node.cpp)
+target_link_libraries(online_adaptation_study_node modex_ros modex_plan)
 
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
@@ -268,6 +271,12 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_planner_node modex_ros modex_plan modex_gesture ${GTEST_LIBRARIES})
   add_rostest_gtest(test_online_adaptation_node test/online_adaptation.test test/test_online_adaptation_node.cpp)
   target_link_libraries(test_online_adaptation_node modex_ros modex_plan ${GTEST_LIBRARIES})
+  add_rostest_gtest(test_online_adaptation_study_node test/online_adaptation_study.test
+    test/test_online_adaptation_study_node.cpp)
+  target_link_libraries(test_online_adaptation_study_node modex_ros modex_plan ${GTEST_LIBRARIES})
+  add_dependencies(test_online_adaptation_study_node online_adaptation_study_node sim_hand_node planner_node)
+  target_compile_definitions(test_online_adaptation_study_node PRIVATE
+    STUDY_NODE="$<TARGET_FILE:online_adaptation_study_node>")
   add_rostest_gtest(test_realtime_planner_node test/realtime_planner.test test/test_realtime_planner_node.cpp)
   target_link_libraries(test_realtime_planner_node modex_ros modex_plan ${GTEST_LIBRARIES})
   add_rostest_gtest(test_pipeline test/pipeline.test test/test_pipeline.cpp)
@@ -287,6 +296,7 @@ install(TARGETS modex_core modex_learn modex_plan modex_ros modex_xhand modex_vi
 install(TARGETS modex_cli xhand_bench tag_bench
   sim_hand_node random_driver_node explorer_node transition_markers_node
   xhand_bridge_node xhand_emulator_node tag_tracker_node trainer_node planner_node modex_cost_sandbox
+  online_adaptation_study_node
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
 install(DIRECTORY launch config models DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})

@@ -5,13 +5,16 @@
 // control loop takes it, and bad input is refused.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
+#include <sstream>
 #include <random>
 
 #include "modex/core/error.h"
 #include "modex/learn/trainer.h"
 #include "modex/plan/adaptation_study.h"
 #include "modex/plan/online_adaptation.h"
+#include "modex/plan/online_study.h"
 #include "small_models.h"
 #include "test_seed.h"
 
@@ -317,4 +320,49 @@ TEST(OnlineAdaptation, PlannerReplacesItsModelsOnlyWithOnesThatFit) {
                   ++steps;
                 });
   EXPECT_EQ(steps, 3);
+}
+
+// The study's bookkeeping, shared by the in-process run and the one through ROS.
+TEST(OnlineStudy, BlocksRowsAndSummaryAreWhatTheCsvSays) {
+  plan::OnlineBlocks blocks(4, 10);  // blocks of 4, 4, 2 targets
+  const bool reached[10] = {1, 1, 1, 1, 1, 1, 1, 0, 0, 1};
+  for (int t = 0; t < 10; ++t) blocks.add(reached[t], 0.001 * (t + 1), 2L * (t + 1), t >= 8, t >= 4 ? "fault" : "healthy");
+  EXPECT_THROW(blocks.add(true, 0.0, 21, 1, "fault"), Error) << "more targets than announced";
+  plan::OnlineStudyRun run;
+  run.blocks = blocks.blocks();
+  ASSERT_EQ(run.blocks.size(), 3u);
+  EXPECT_EQ(run.blocks[1].first_target, 4);
+  EXPECT_EQ(run.blocks[2].targets, 2);
+  EXPECT_DOUBLE_EQ(run.blocks[1].success, 0.75);
+  EXPECT_NEAR(run.blocks[0].mean_error_mm, 2.5, 1e-9);  // (1 + 2 + 3 + 4) / 4
+  EXPECT_EQ(run.blocks[2].steps_end, 20);
+  EXPECT_EQ(run.blocks[2].swaps, 1);
+  EXPECT_EQ(run.blocks[1].phase, "fault");
+  run.fault_step = 8;  // after target 3
+  run.declared_step = 10;
+  run.first_swap_step = 18;
+  // healthy: block 0 (1.0); block 1 is 0.75 (more than 10 points below), block 2 is 0.5: never recovered
+  plan::OnlineStudySummary sum = plan::summariseOnlineStudy(run, 4);
+  EXPECT_DOUBLE_EQ(sum.healthy_success, 1.0);
+  EXPECT_EQ(sum.recovered_after, -1);
+  run.blocks[2].success = 0.95;
+  sum = plan::summariseOnlineStudy(run, 4);
+  EXPECT_EQ(sum.recovered_after, 20 - 8);
+  EXPECT_NE(plan::describeOnlineStudy(run, 4).find("declared 2, first swap 10 steps after the fault"), std::string::npos)
+      << plan::describeOnlineStudy(run, 4);
+
+  const std::string rows = plan::onlineStudyCsvRows("allegro", Setting::kQuasiStatic, "fatigue 0.4 (all)", true, run, 3);
+  EXPECT_EQ(std::count(rows.begin(), rows.end(), '\n'), 3);
+  EXPECT_EQ(rows.substr(0, rows.find('\n')), "allegro,quasi_static,fatigue 0.4 (all),on,0,0,4,1.000,2.50,8,0,healthy,8,10,18,3");
+  // the key columns name the run as onlineStudyRunKey does
+  std::string header = plan::kOnlineStudyCsvHeader;
+  std::vector<std::string> names, values;
+  std::stringstream hs(header), rs(rows.substr(0, rows.find('\n')));
+  for (std::string x; std::getline(hs, x, ',');) names.push_back(x);
+  for (std::string x; std::getline(rs, x, ',');) values.push_back(x);
+  ASSERT_EQ(names.size(), values.size());
+  std::string key;
+  for (size_t c : plan::onlineStudyKeyColumns()) key += (key.empty() ? "" : "|") + values[c];
+  EXPECT_EQ(key, plan::onlineStudyRunKey("allegro", Setting::kQuasiStatic, "fatigue 0.4 (all)", true, 3));
+  EXPECT_THROW(plan::OnlineBlocks(0, 10), Error);
 }

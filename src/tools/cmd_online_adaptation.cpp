@@ -5,7 +5,10 @@
 // from exploration under the fault, so the faulty hand can reach every one of
 // them (a fatigued position servo cannot reach the whole healthy range).
 // Rows per block of targets go to <out>/adaptation_online.csv as each run
-// finishes; a rerun skips the runs already there.
+// finishes; a rerun skips the runs already there. `--through ros` runs each
+// stream through ROS instead (launch/adaptation_online.launch: sim_hand_node in
+// lockstep, planner_node with ~adapt, online_adaptation_study_node driving
+// ~reach and set_fault), rows to <out>/adaptation_online_ros.csv.
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -23,9 +26,12 @@ namespace modex::cli {
 
 namespace {
 
-const char* kOnlineHeader =
-    "hand,setting,scenario,adapt,block,first_target,targets,success,mean_error_mm,steps_end,swaps,phase,"
-    "fault_step,declared_step,first_swap_step,seed";
+fs::path healthyModelPath(const HandDescription& hand, Setting setting, learn::ModelKind kind, std::uint64_t seed,
+                          const fs::path& out) {
+  return out / "models" /
+         ("online_" + hand.name + "_" + settingName(setting) + "_" + learn::modelKindName(kind) + "_s" +
+          std::to_string(seed) + ".modex");
+}
 
 // Healthy forward and inverse models: trained once into <out>/models (not committed), reused after.
 plan::ModelSet healthyModels(const Args& args, const HandDescription& hand, std::shared_ptr<const SimModel> sim,
@@ -34,9 +40,7 @@ plan::ModelSet healthyModels(const Args& args, const HandDescription& hand, std:
   set.simulator = sim;
   TransitionSet data;
   for (auto kind : {learn::ModelKind::kForward, learn::ModelKind::kInverse}) {
-    const fs::path path = out / "models" /
-                          ("online_" + hand.name + "_" + settingName(setting) + "_" + learn::modelKindName(kind) + "_s" +
-                           std::to_string(seed) + ".modex");
+    const fs::path path = healthyModelPath(hand, setting, kind, seed, out);
     if (!fs::exists(path)) {
       if (data.size() == 0) {
         ExploreConfig ec;
@@ -65,6 +69,33 @@ plan::ModelSet healthyModels(const Args& args, const HandDescription& hand, std:
     (kind == learn::ModelKind::kForward ? set.forward : set.inverse) = m;
   }
   return set;
+}
+
+// One stream through ROS: roslaunch adaptation_online.launch (it ends when the driver has
+// written its rows); the CSV must then hold the run.
+void runThroughRos(const HandDescription& hand, Setting setting, const plan::AdaptationScenario& s, bool adapt,
+                   const plan::OnlineStudyConfig& cfg, int count, std::uint64_t seed, const fs::path& out,
+                   const fs::path& csv, const std::string& key) {
+  const auto quoted = [](const std::string& v) { return "'" + v + "'"; };
+  std::ostringstream cmd;
+  cmd << "roslaunch modex adaptation_online.launch"
+      << " hand:=" << hand.name << " setting:=" << settingName(setting) << " scenario:=" << quoted(s.name)
+      << " adapt:=" << (adapt ? "true" : "false")
+      << " forward:=" << quoted(fs::absolute(healthyModelPath(hand, setting, learn::ModelKind::kForward, seed, out)))
+      << " inverse:=" << quoted(fs::absolute(healthyModelPath(hand, setting, learn::ModelKind::kInverse, seed, out)))
+      << " output:=" << quoted(csv.string()) << " targets:=" << count << " fault_after:=" << cfg.fault_after
+      << " block:=" << cfg.block << " steps:=" << cfg.max_steps << " seed:=" << seed
+      << " calibration_steps:=" << cfg.adaptation.calibration_steps << " finetune_epochs:=" << cfg.adaptation.epochs
+      << " finetune_learning_rate:=" << cfg.adaptation.learning_rate << " min_samples:=" << cfg.adaptation.min_samples
+      << " refit_every:=" << cfg.adaptation.refit_every;
+  std::printf("online adaptation %s %s, adaptation %s, through ROS: %s\n", hand.name.c_str(), s.name.c_str(),
+              adapt ? "on" : "off", cmd.str().c_str());
+  std::fflush(stdout);
+  const int rc = std::system(cmd.str().c_str());
+  if (!csvRowKeys(csv, plan::onlineStudyKeyColumns()).count(key)) {
+    throw Error("the run through ROS (" + key + ") wrote no rows to " + csv.string() + " (roslaunch exit status " +
+                std::to_string(rc) + "; is the workspace sourced and the package built?)");
+  }
 }
 
 }  // namespace
@@ -98,57 +129,36 @@ int evalOnlineAdaptation(const Args& args) {
     plan::adaptationScenarios(descs.back(), broken, fatigue, {});  // checked before anything runs
   }
 
+  const std::string through = args.get("through", "process");
+  if (through != "process" && through != "ros") throw Error("--through is '" + through + "' (expected process or ros)");
+  const bool ros = through == "ros";
+
   fs::create_directories(out);
-  const fs::path csv = out / "adaptation_online.csv";
-  if (!fs::exists(csv)) std::ofstream(csv) << kOnlineHeader << "\n";
-  const std::set<std::string> done = csvRowKeys(csv, {0, 1, 2, 3, 15});  // hand|setting|scenario|adapt|seed
+  const fs::path csv = fs::absolute(out / (ros ? "adaptation_online_ros.csv" : "adaptation_online.csv"));
+  if (!fs::exists(csv)) std::ofstream(csv) << plan::kOnlineStudyCsvHeader << "\n";
+  const std::set<std::string> done = csvRowKeys(csv, plan::onlineStudyKeyColumns());
   for (const HandDescription& hand : descs) {
     auto sim = SimModel::load(hand);
     cfg.planner = plan::PlannerConfig::defaults(setting, hand.name);
     cfg.planner.threads = 1;  // the other core fine-tunes
     plan::ModelSet models;
     for (const auto& s : plan::adaptationScenarios(hand, broken, fatigue, {})) {
-      // the same stream with and without adaptation: targets the faulty hand can reach
-      plan::AdaptationConfig ac;
-      ac.setting = setting;
-      const TransitionSet pool = plan::exploreWithFault(sim, s, ac, 4 * count, seed + 4242);
-      const std::vector<torch::Tensor> targets = plan::drawTargets(pool, count, seed + 17);
+      std::vector<torch::Tensor> targets;  // the same stream with and without adaptation
       for (bool adapt : {false, true}) {
-        const std::string key = hand.name + "|" + settingName(setting) + "|" + s.name + "|" + (adapt ? "on" : "off") +
-                                "|" + std::to_string(seed);
+        const std::string key = plan::onlineStudyRunKey(hand.name, setting, s.name, adapt, seed);
         if (done.count(key)) continue;
         if (!models.forward) models = healthyModels(args, hand, sim, setting, seed, out);
-        cfg.adapt = adapt;
         const auto t0 = std::chrono::steady_clock::now();
-        const plan::OnlineStudyRun run = plan::runOnlineStudy(sim, models, s, targets, cfg);
-        std::ofstream f(csv, std::ios::app);
-        double healthy = 0;
-        int healthy_blocks = 0;
-        long recovered_after = -1;
-        for (size_t i = 0; i < run.blocks.size(); ++i) {
-          const auto& b = run.blocks[i];
-          char buf[512];
-          std::snprintf(buf, sizeof buf, "%s,%s,%s,%s,%zu,%d,%d,%.3f,%.2f,%ld,%d,%s,%ld,%ld,%ld,%llu", hand.name.c_str(),
-                        settingName(setting).c_str(), s.name.c_str(), adapt ? "on" : "off", i, b.first_target,
-                        b.targets, b.success, b.mean_error_mm, b.steps_end, b.swaps, b.phase.c_str(), run.fault_step,
-                        run.declared_step, run.first_swap_step, static_cast<unsigned long long>(seed));
-          f << buf << "\n";
-          if (b.first_target + b.targets <= cfg.fault_after) {
-            healthy += b.success, ++healthy_blocks;
-          } else if (recovered_after < 0 && healthy_blocks > 0 && b.first_target >= cfg.fault_after &&
-                     b.success >= healthy / healthy_blocks - 0.10) {
-            recovered_after = b.steps_end - run.fault_step;
-          }
+        if (ros) {
+          runThroughRos(hand, setting, s, adapt, cfg, count, seed, out, csv, key);
+          continue;
         }
-        const auto& last = run.blocks.back();
-        std::printf("online adaptation %s %s, adaptation %s: healthy success %.2f, last block %.2f (%.1f mm); "
-                    "declared %ld, first swap %ld steps after the fault; success within 10 points of healthy %s%ld "
-                    "steps after it (%.1f min, fine-tunes %.0f s)\n",
-                    hand.name.c_str(), s.name.c_str(), adapt ? "on" : "off",
-                    healthy_blocks ? healthy / healthy_blocks : 0.0, last.success, last.mean_error_mm,
-                    run.declared_step < 0 ? -1 : run.declared_step - run.fault_step,
-                    run.first_swap_step < 0 ? -1 : run.first_swap_step - run.fault_step,
-                    recovered_after < 0 ? "never: " : "by the end of the block ", recovered_after,
+        if (targets.empty()) targets = plan::targetsUnderFault(sim, s, setting, count, seed);
+        cfg.adapt = adapt;
+        const plan::OnlineStudyRun run = plan::runOnlineStudy(sim, models, s, targets, cfg);
+        std::ofstream(csv, std::ios::app) << plan::onlineStudyCsvRows(hand.name, setting, s.name, adapt, run, seed);
+        std::printf("online adaptation %s %s, adaptation %s: %s (%.1f min, fine-tunes %.0f s)\n", hand.name.c_str(),
+                    s.name.c_str(), adapt ? "on" : "off", plan::describeOnlineStudy(run, cfg.fault_after).c_str(),
                     std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 60, run.fine_tune_s);
         std::fflush(stdout);
       }
@@ -202,8 +212,7 @@ int evalReachUnderFaults(const Args& args) {
       const auto t0 = std::chrono::steady_clock::now();
       plan::AdaptationConfig ac;
       ac.setting = setting;
-      const TransitionSet pool = plan::exploreWithFault(sim, s, ac, 4 * episodes, seed + 4242);
-      const std::vector<torch::Tensor> targets = plan::drawTargets(pool, episodes, seed + 17);
+      const std::vector<torch::Tensor> targets = plan::targetsUnderFault(sim, s, setting, episodes, seed);
       const TransitionSet fit = plan::exploreWithFault(sim, s, ac, finetune_samples, seed * 2 + 1000001);
       plan::ModelSet tuned = healthy;
       for (auto kind : {learn::ModelKind::kForward, learn::ModelKind::kInverse}) {

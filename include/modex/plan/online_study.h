@@ -1,9 +1,11 @@
-// The online adaptation study (issue 16, item 4), in-process: a simulated hand
-// reaches a stream of targets without being reset; after `fault_after` targets a
-// fault is injected; MPC goes on, with or without online adaptation (the same
+// The online adaptation study (issue 16, item 4): a simulated hand reaches a
+// stream of targets without being reset; after `fault_after` targets a fault is
+// injected; MPC goes on, with or without online adaptation (the same
 // OnlineAdapter as planner_node's ~adapt). Success and error per block of targets,
 // and when the fault was declared, the first adapted model swapped in, and success
-// came back.
+// came back. runOnlineStudy runs it in-process; online_adaptation_study_node runs
+// the same stream through ROS (sim_hand_node in lockstep, planner_node ~adapt).
+// Both use the targets, blocks, CSV rows and summary below.
 #pragma once
 #include <vector>
 
@@ -38,6 +40,44 @@ struct OnlineStudyRun {
   long declared_step = -1, first_swap_step = -1;  // -1: never
   double fine_tune_s = 0;    // wall time of all fine-tunes
 };
+
+// Per-target outcomes gathered into blocks of `block` targets.
+class OnlineBlocks {
+ public:
+  OnlineBlocks(int block, int total_targets);
+  // steps_end: executed steps after this target; swaps, phase: the adapter's then ("off": none).
+  void add(bool reached, double final_error_m, long steps_end, int swaps, const std::string& phase);
+  const std::vector<OnlineStudyBlock>& blocks() const { return blocks_; }
+
+ private:
+  int block_, total_, seen_ = 0;
+  OnlineStudyBlock open_;
+  std::vector<OnlineStudyBlock> blocks_;
+};
+
+// The stream: `count` targets drawn from exploration under the fault, so the faulty
+// hand can reach every one of them (a fatigued position servo cannot reach the
+// whole healthy range); the same with and without adaptation, in-process or not.
+std::vector<torch::Tensor> targetsUnderFault(std::shared_ptr<const SimModel> sim, const AdaptationScenario& scenario,
+                                              Setting setting, int count, std::uint64_t seed);
+
+// adaptation_online.csv: a row per block.
+extern const char* const kOnlineStudyCsvHeader;
+std::string onlineStudyCsvRows(const std::string& hand, Setting setting, const std::string& scenario, bool adapt,
+                               const OnlineStudyRun& run, std::uint64_t seed);
+// Columns of the header that name a run (hand, setting, scenario, adapt, seed), for resuming.
+const std::vector<size_t>& onlineStudyKeyColumns();
+std::string onlineStudyRunKey(const std::string& hand, Setting setting, const std::string& scenario, bool adapt,
+                              std::uint64_t seed);
+
+struct OnlineStudySummary {
+  double healthy_success = 0;  // mean over the blocks before the fault
+  long recovered_after = -1;   // executed steps from the fault to the end of the first block after it
+                               // within 10 points of healthy; -1: never
+};
+OnlineStudySummary summariseOnlineStudy(const OnlineStudyRun& run, int fault_after);
+// One line: healthy and last-block success, when the fault was declared, swapped, recovered.
+std::string describeOnlineStudy(const OnlineStudyRun& run, int fault_after);
 
 // `targets` in order (the stream); `models`: forward and inverse (MoDex).
 OnlineStudyRun runOnlineStudy(std::shared_ptr<const SimModel> sim, const ModelSet& models,
