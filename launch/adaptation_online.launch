@@ -24,6 +24,7 @@
   <arg name="finetune_learning_rate" default="0.001"/>
   <arg name="min_samples" default="100"/>
   <arg name="refit_every" default="100"/>
+  <arg name="refine_until" default="1000"/>
   <arg name="adapted_models" default=""/>
   <group ns="hand">
     <node name="sim_hand" pkg="modex" type="sim_hand_node" required="true">
@@ -48,6 +49,7 @@
     <param name="adapt_learning_rate" value="$(arg finetune_learning_rate)"/>
     <param name="adapt_min_samples" value="$(arg min_samples)"/>
     <param name="adapt_refit_every" value="$(arg refit_every)"/>
+    <param name="adapt_refine_until" value="$(arg refine_until)"/>
     <!-- empty: the node's default, ROS_HOME/modex_adapted -->
     <param name="adapt_output_dir" value="$(arg adapted_models)" unless="$(eval arg('adapted_models') == '')"/>
   </node>

@@ -152,6 +152,7 @@ TEST(OnlineAdaptation, FineTuningRecoversALinearSystemWithOneInputZeroed) {
   cfg.calibration_steps = 100;
   cfg.min_samples = 400;
   cfg.refit_every = 400;
+  cfg.refine_until = 800;
   cfg.epochs = 40;
   cfg.learning_rate = 1e-3;
   cfg.output_dir = (fs::temp_directory_path() / ("modex_online_" + std::to_string(::getpid()))).string();
@@ -198,6 +199,22 @@ TEST(OnlineAdaptation, FineTuningRecoversALinearSystemWithOneInputZeroed) {
     recovered |= feed(adapter, stream, i, i + 1, &episode).back().recovered;
   }
   EXPECT_TRUE(recovered);
+  EXPECT_EQ(adapter.phase(), plan::AdaptationPhase::kRecovered);
+
+  // recovered on 400 transitions, it goes on refining on more of the fault, up to refine_until (800)
+  while (i < stream.size() && !adapter.fineTuning()) feed(adapter, stream, i, i + 1, &episode), ++i;
+  ASSERT_TRUE(adapter.fineTuning()) << "no refinement after the recovery";
+  adapter.waitForFineTune();
+  const auto refined = adapter.takeOutcome();
+  ASSERT_TRUE(refined.has_value());
+  EXPECT_EQ(refined->samples + refined->held_out, 800);
+  EXPECT_EQ(adapter.phase(), plan::AdaptationPhase::kRecovered);
+  bool more = false;
+  for (size_t k = 0; k < 500 && i < stream.size(); ++k, ++i) {
+    feed(adapter, stream, i, i + 1, &episode);
+    more |= adapter.fineTuning();
+  }
+  EXPECT_FALSE(more) << "a fine-tune after the buffer reached refine_until";
   EXPECT_EQ(adapter.phase(), plan::AdaptationPhase::kRecovered);
   fs::remove_all(cfg.output_dir);
 }

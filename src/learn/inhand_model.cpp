@@ -41,6 +41,7 @@ nlohmann::json InHandModelInfo::toJson() const {
           {"action_dim", action_dim},
           {"frames_per_step", frames_per_step},
           {"hidden", hidden},
+          {"residual", residual},
           {"state_mean", state_mean},
           {"state_std", state_std},
           {"hand_model", hand_model},
@@ -65,6 +66,7 @@ InHandModelInfo InHandModelInfo::fromJson(const nlohmann::json& j, const std::st
     i.action_dim = j.at("action_dim");
     i.frames_per_step = j.at("frames_per_step");
     i.hidden = j.at("hidden").get<std::vector<int>>();
+    i.residual = j.value("residual", false);
     i.state_mean = j.at("state_mean").get<std::vector<float>>();
     i.state_std = j.at("state_std").get<std::vector<float>>();
     i.hand_model = j.value("hand_model", nlohmann::json());
@@ -83,7 +85,7 @@ InHandModelInfo InHandModelInfo::fromJson(const nlohmann::json& j, const std::st
 
 // ------------------------------------------------------------------ network
 InHandNetImpl::InHandNetImpl(const InHandModelInfo& info, const ModelInfo* hand_architecture)
-    : factorized(isFactorized(info.method)) {
+    : factorized(isFactorized(info.method)), residual(info.residual) {
   if (factorized) {
     if (!hand_architecture) {
       throw Error("method '" + inhandMethodName(info.method) + "' needs the pretrained hand model");
@@ -111,9 +113,14 @@ torch::Tensor InHandNetImpl::handOutputToState(const torch::Tensor& hand_next_n)
 }
 
 torch::Tensor InHandNetImpl::forward(const torch::Tensor& state_n, const torch::Tensor& action) {
-  if (!factorized) return external->forward(torch::cat({state_n, action}, 1));
+  if (!factorized) {
+    const torch::Tensor out = external->forward(torch::cat({state_n, action}, 1));
+    return residual ? state_n + out : out;
+  }
   const torch::Tensor hand_next = handOutputToState(hand->forward(torch::cat({handInput(state_n), action}, 1)));
-  return external->forward(torch::cat({hand_next, state_n.slice(1, kInHandHandDim)}, 1));
+  const torch::Tensor base = torch::cat({hand_next, state_n.slice(1, kInHandHandDim)}, 1);
+  const torch::Tensor out = external->forward(base);
+  return residual ? base + out : out;
 }
 
 namespace {
@@ -245,6 +252,7 @@ InHandLearner::InHandLearner(InHandMethod method, const std::string& task, const
   info_.task = task;
   info_.frames_per_step = frames_per_step;
   info_.hidden = hidden;
+  info_.residual = config_.residual;
   if (isFactorized(method)) {
     if (!hand_model) throw Error("method '" + inhandMethodName(method) + "' needs the pretrained hand model");
     checkInHandHandModel(*hand_model, frames_per_step, "the hand model");
@@ -348,6 +356,19 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
     const torch::Tensor err = pred - va1.next_m.index_select(0, idx);
     r.validation_object_mae_m = err.slice(1, 15, 18).norm(2, 1).mean().item<double>();
     r.validation_axis_mae = err.slice(1, 18, 21).norm(2, 1).mean().item<double>();
+    const torch::Tensor still = (va1.states_n.index_select(0, idx) * std_ + mean) - va1.next_m.index_select(0, idx);
+    r.static_object_mae_m = still.slice(1, 15, 18).norm(2, 1).mean().item<double>();
+    r.static_axis_mae = still.slice(1, 18, 21).norm(2, 1).mean().item<double>();
+  }
+  const Windows va7 = toWindows(val_set, mean, std_, 7);
+  if (va7.starts.size(0) > 0) {
+    const torch::Tensor idx = va7.starts;
+    torch::Tensor s = va7.states_n.index_select(0, idx);
+    for (int t = 0; t < 7; ++t) s = net_->forward(s, va7.actions.index_select(0, idx + t));
+    const torch::Tensor last = va7.next_m.index_select(0, idx + 6);
+    r.validation_axis_mae_h7 = ((s * std_ + mean) - last).slice(1, 18, 21).norm(2, 1).mean().item<double>();
+    r.static_axis_mae_h7 =
+        ((va7.states_n.index_select(0, idx) * std_ + mean) - last).slice(1, 18, 21).norm(2, 1).mean().item<double>();
   }
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   info_.training = {{"epochs_per_call", config_.epochs},
@@ -361,7 +382,10 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
                     {"train_loss", r.train_loss},
                     {"validation_loss", r.validation_loss},
                     {"validation_object_error_m", r.validation_object_mae_m},
-                    {"validation_axis_error", r.validation_axis_mae}};
+                    {"validation_axis_error", r.validation_axis_mae},
+                    {"static_axis_error", r.static_axis_mae},
+                    {"validation_axis_error_h7", r.validation_axis_mae_h7},
+                    {"static_axis_error_h7", r.static_axis_mae_h7}};
   info_.provenance["transitions"] = all.size();
   return r;
 }
@@ -409,7 +433,8 @@ void InHandLearner::save(const std::string& path) {
                              {"weight_decay", config_.weight_decay},
                              {"validation_fraction", config_.validation_fraction},
                              {"seed", config_.seed},
-                             {"threads", config_.threads}}}};
+                             {"threads", config_.threads},
+                             {"residual", config_.residual}}}};
   writeContainer(path, header, netBlob(net_, optimizer_.get()));
 }
 
@@ -431,6 +456,7 @@ InHandLearner InHandLearner::restore(const std::string& path) {
     l.config_.validation_fraction = c.at("validation_fraction");
     l.config_.seed = c.at("seed");
     l.config_.threads = c.at("threads");
+    l.config_.residual = l.info_.residual;  // the net's, whatever the checkpoint's config says
     l.calls_ = h.at("calls");
   } catch (const nlohmann::json::exception& e) {
     throw Error(path + ": malformed in-hand checkpoint (" + e.what() + ")");

@@ -38,6 +38,7 @@ AdaptationMonitor::AdaptationMonitor(ros::NodeHandle& pnh, const HandDescription
   c.window = typedParam(pnh, "adapt_window", c.window);
   c.min_samples = typedParam(pnh, "adapt_min_samples", c.min_samples);
   c.refit_every = typedParam(pnh, "adapt_refit_every", c.refit_every);
+  c.refine_until = typedParam(pnh, "adapt_refine_until", c.refine_until);
   c.epochs = typedParam(pnh, "adapt_epochs", c.epochs);
   c.learning_rate = typedParam(pnh, "adapt_learning_rate", c.learning_rate);
   c.adapt_inverse = typedParam(pnh, "adapt_inverse", c.adapt_inverse);

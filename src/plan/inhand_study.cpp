@@ -267,7 +267,7 @@ std::string inhandCsvLine(const InHandIterationRow& r) {
 
 // ---------------------------------------------------------------- the loop
 nlohmann::json InHandLoopConfig::toJson() const {
-  return {{"task", task},
+  nlohmann::json j = {{"task", task},
           {"method", learn::inhandMethodName(method)},
           {"seed", seed},
           {"initial_random_episodes", initial_random_episodes},
@@ -289,6 +289,9 @@ nlohmann::json InHandLoopConfig::toJson() const {
           {"randomise_object_pose", env.randomise_object_pose},
           {"start", env.start == InHandOptions::Start::kSettled ? "settled" : "authors"},
           {"axis", env.axis == InHandAxis::kUnit ? "unit" : "authors_scaled"}};
+  // only when set: runs begun before residual nets existed (absolute ones) keep their fingerprint
+  if (train.residual) j["residual"] = true;
+  return j;
 }
 
 namespace {
@@ -548,7 +551,7 @@ InHandIterationRow runInHandSimCem(const InHandLoopConfig& given, int threads, c
   fs::create_directories(dir);
   nlohmann::json fingerprint = cfg.toJson();
   fingerprint["method"] = "sim_cem";
-  for (const char* k : {"hidden", "epochs", "batch_size", "learning_rate", "horizon", "discount", "renormalise",
+  for (const char* k : {"hidden", "epochs", "batch_size", "learning_rate", "horizon", "discount", "residual", "renormalise",
                         "initial_random_episodes", "random_episodes"}) {
     fingerprint.erase(k);  // no learning: these do not change the result
   }

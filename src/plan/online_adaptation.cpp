@@ -27,6 +27,7 @@ void OnlineAdaptationConfig::validate() const {
   require(min_samples >= 10, "min_samples must be >= 10");
   require(refit_every >= 1, "refit_every must be >= 1");
   require(buffer_capacity >= min_samples, "buffer_capacity must be >= min_samples");
+  require(refine_until >= 0 && refine_until <= buffer_capacity, "refine_until must be in [0, buffer_capacity]");
   require(epochs >= 1 && epochs <= 10000, "epochs must be in [1, 10000]");
   require(std::isfinite(learning_rate) && learning_rate > 0 && learning_rate < 1, "learning_rate must be in (0, 1)");
   require(horizon >= 0 && horizon <= 100, "horizon must be in [0, 100]");
@@ -197,6 +198,11 @@ AdaptationStep OnlineAdapter::record(const torch::Tensor& state, const torch::Te
       // the fault went away by itself (a fault that shows only now and then stays declared)
       phase_ = AdaptationPhase::kHealthy;
     }
+  } else if (phase_ == AdaptationPhase::kRecovered && !(reading.persistent && reading.above) &&
+             static_cast<int>(buffer_.size()) < config_.refine_until) {
+    // recovered on a few hundred transitions: keep refining on more of the same fault
+    buffer_.add(episode, episode_step_, s.data(), a.data(), n.data());
+    ++since_fit_;
   } else if ((phase_ == AdaptationPhase::kHealthy || phase_ == AdaptationPhase::kRecovered) && reading.persistent &&
              reading.above) {
     // a new fault (or a worse one after a recovery): keep what is seen from now on,
@@ -209,7 +215,8 @@ AdaptationStep OnlineAdapter::record(const torch::Tensor& state, const torch::Te
     for (const Recent& r : recent_) buffer_.add(r.episode, r.step, r.s.data(), r.a.data(), r.n.data());
     since_fit_ = static_cast<long>(buffer_.size());
   }
-  if (phase_ == AdaptationPhase::kFault && static_cast<int>(buffer_.size()) >= config_.min_samples &&
+  const bool refining = phase_ == AdaptationPhase::kRecovered && static_cast<int>(buffer_.size()) <= config_.refine_until;
+  if ((phase_ == AdaptationPhase::kFault || refining) && static_cast<int>(buffer_.size()) >= config_.min_samples &&
       since_fit_ >= config_.refit_every && !fineTuning()) {
     startFineTune();
   }

@@ -30,6 +30,12 @@ double medianOf(std::vector<double> v);
 namespace {
 
 bool isSimCem(const std::string& method) { return method == "sim_cem"; }
+
+bool flag(const Args& args, const std::string& name, bool fallback) {
+  const std::string v = args.get(name, fallback ? "true" : "false");
+  if (v != "true" && v != "false") throw Error("--" + name + " must be true or false, not '" + v + "'");
+  return v == "true";
+}
 bool isSac(const std::string& method) { return method == "sac"; }
 
 // The paper's and the authors' choices where they differ (../shared/reference/inhand.md).
@@ -70,6 +76,7 @@ plan::InHandLoopConfig loopConfig(const Args& args, const std::string& task, con
   const std::string warm = args.get("warm-start", c.planner.warm_start ? "true" : "false");
   if (warm != "true" && warm != "false") throw Error("--warm-start must be true or false, not '" + warm + "'");
   c.planner.warm_start = warm == "true";
+  c.train.residual = flag(args, "residual", true);
   applyVariant(args, &c);
   c.hand_model_path = args.get("hand-model", (runs / "hand_model.modex").string());
   c.run_dir = (runs / (task + "_" + method + "_s" + std::to_string(seed))).string();
@@ -398,6 +405,74 @@ int benchInHandPlan(const Args& args, double) {
                 pc.samples, pc.horizon, pc.iterations);
     std::fflush(stdout);
   }
+  return 0;
+}
+
+// `modex train inhand`: an in-hand model trained offline on recorded in-hand transitions
+// (a study run's data.transitions), with its held-out errors beside those of "nothing
+// moves" (next = current), one step and open loop over the planner's 7 steps.
+int trainInHand(const Args& args) {
+  const std::string data_path = args.get("data", "");
+  if (data_path.empty()) throw Error("train inhand: --data FILE (in-hand transitions, e.g. a run's data.transitions)");
+  const learn::InHandMethod method = learn::parseInHandMethod(args.get("method", "ours"));
+  const std::string task = args.get("task", "reorient8");
+  const std::uint64_t seed = static_cast<std::uint64_t>(args.number("seed", 0));
+  learn::InHandTrainConfig tc = learn::defaultInHandTrainConfig(method);
+  tc.seed = seed;
+  tc.epochs = static_cast<int>(args.number("epochs", 30));
+  tc.learning_rate = args.number("lr", tc.learning_rate);
+  tc.threads = plan::checkedThreads(args.number("threads", 1), "--threads");
+  tc.residual = flag(args, "residual", true);
+  const TransitionSet data = plan::loadTransitions(data_path);
+  std::unique_ptr<learn::InternalModel> hand;
+  if (learn::isFactorized(method)) {
+    const std::string hp = args.get("hand-model", "");
+    if (hp.empty()) throw Error("train inhand: method '" + learn::inhandMethodName(method) + "' needs --hand-model");
+    hand = std::make_unique<learn::InternalModel>(learn::loadModel(hp));
+  }
+  learn::InHandLearner learner(method, task, learn::defaultInHandHidden(method, task), hand.get(), tc);
+  std::printf("train inhand: %s (%s), %zu transitions, %d epochs\n", learn::inhandMethodName(method).c_str(),
+              tc.residual ? "residual" : "absolute", data.size(), tc.epochs);
+  const learn::InHandTrainReport r = learner.train(data, false, [](int e, int n, double loss, double s) {
+    if (e % 5 == 0 || e == n) std::printf("  epoch %d/%d: train loss %.4f (%.0f s)\n", e, n, loss, s);
+    std::fflush(stdout);
+    return true;
+  });
+  std::printf("held out: object position %.2f mm (nothing moves: %.2f), axis %.4f (nothing moves: %.4f); "
+              "7 steps open loop: axis %.4f (nothing moves: %.4f); validation loss %.4f; %.0f s\n",
+              1000 * r.validation_object_mae_m, 1000 * r.static_object_mae_m, r.validation_axis_mae, r.static_axis_mae,
+              r.validation_axis_mae_h7, r.static_axis_mae_h7, r.validation_loss, r.seconds);
+  std::string out = args.get("out", "");
+  const int episodes = static_cast<int>(args.number("episodes", 0));
+  if (out.empty() && episodes > 0) out = (fs::temp_directory_path() / ("modex_inhand_" + std::to_string(::getpid()) + ".modex")).string();
+  if (!out.empty()) {
+    learner.saveModel(out);
+    std::printf("train inhand: model written to %s\n", out.c_str());
+  }
+  if (episodes <= 0) return 0;
+  // The model at work: MPC episodes as the study's (paper's planner and cost), seeds fixed so
+  // that two models meet the same variants, goals and poses.
+  auto model = std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(out));
+  plan::PlannerConfig pc = plan::inhandPlannerConfig();
+  pc.samples = static_cast<int>(args.number("samples", pc.samples));
+  plan::InHandMpc mpc(model, pc, {}, tc.threads);
+  InHandOptions options;
+  InHandEnv env(task, options);
+  int solved = 0, dropped = 0;
+  double cos_sum = 0, reward_sum = 0;
+  std::vector<double> plan_ms;
+  for (int e = 0; e < episodes; ++e) {
+    mpc.reseed(seed * 1000 + e);
+    const plan::InHandEpisode ep = plan::runInHandEpisode(env, &mpc, 900001 + seed * 1000 + e, e);
+    solved += ep.solved, dropped += ep.dropped;
+    cos_sum += ep.final_cos, reward_sum += ep.reward;
+    plan_ms.push_back(ep.plan_ms);
+    std::printf("  episode %d: %s, final cos %.3f, reward %.2f\n", e, ep.solved ? "solved" : ep.dropped ? "dropped" : "-",
+                ep.final_cos, ep.reward);
+    std::fflush(stdout);
+  }
+  std::printf("MPC episodes: success %d / %d, dropped %d, mean final cos %.3f, mean reward %.2f, %.0f ms per plan step\n",
+              solved, episodes, dropped, cos_sum / episodes, reward_sum / episodes, medianOf(plan_ms));
   return 0;
 }
 

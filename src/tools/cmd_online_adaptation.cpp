@@ -87,7 +87,7 @@ void runThroughRos(const HandDescription& hand, Setting setting, const plan::Ada
       << " block:=" << cfg.block << " steps:=" << cfg.max_steps << " seed:=" << seed
       << " calibration_steps:=" << cfg.adaptation.calibration_steps << " finetune_epochs:=" << cfg.adaptation.epochs
       << " finetune_learning_rate:=" << cfg.adaptation.learning_rate << " min_samples:=" << cfg.adaptation.min_samples
-      << " refit_every:=" << cfg.adaptation.refit_every;
+      << " refit_every:=" << cfg.adaptation.refit_every << " refine_until:=" << cfg.adaptation.refine_until;
   std::printf("online adaptation %s %s, adaptation %s, through ROS: %s\n", hand.name.c_str(), s.name.c_str(),
               adapt ? "on" : "off", cmd.str().c_str());
   std::fflush(stdout);
@@ -118,6 +118,7 @@ int evalOnlineAdaptation(const Args& args) {
   cfg.adaptation.min_samples = static_cast<int>(args.number("min-samples", cfg.adaptation.min_samples));
   cfg.adaptation.refit_every = static_cast<int>(args.number("refit-every", cfg.adaptation.refit_every));
   cfg.adaptation.calibration_steps = static_cast<int>(args.number("calibration-steps", 100));
+  cfg.adaptation.refine_until = static_cast<int>(args.number("refine-until", cfg.adaptation.refine_until));
   cfg.adaptation.validate();
   if (count <= cfg.fault_after) throw Error("--targets must be more than --fault-after");
   std::vector<std::string> broken = splitList(args.get("broken", ""));

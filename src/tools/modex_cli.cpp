@@ -31,6 +31,7 @@ int gestureCommand(const Args& args);
 int benchSandbox(const Args& args);
 int benchSac(const Args& args);
 int evalInHand(const Args& args, char** argv);
+int trainInHand(const Args& args);
 int evalAdaptation(const Args& args);
 int evalOnlineAdaptation(const Args& args);
 int evalReachUnderFaults(const Args& args);
@@ -51,6 +52,11 @@ const char* kUsage =
     "        [--lr 1e-4] [--batch 64] [--horizon S] [--discount 0.95] [--validation 0.1] [--patience 10]\n"
     "        [--seed K] [--threads T] [--checkpoint path] [--resume false] [--recover true]\n"
     "                                train a forward or inverse model; resumes from its checkpoint\n"
+    "  train inhand --data run/data.transitions [--method ours|ours_end2end|pddm|pddm_msl] [--hand-model H]\n"
+    "        [--task reorient8] [--epochs 30] [--lr 1e-4] [--residual true] [--seed 0] [--threads 1] [--out F]\n"
+    "        [--episodes N --samples 1000]\n"
+    "                                an in-hand model on recorded in-hand data; held-out errors beside \"nothing moves\";\n"
+    "                                --episodes: then N MPC episodes with it (fixed seeds), success and drops\n"
     "  model info <file>             what a model file says about itself\n"
     "  bag info <bag> | bag recover <bag> <out.bag>\n"
     "  bench train [--hand H] [--setting S] [--transitions N] [--epochs E] [--threads T] [--compare-python true]\n"
@@ -88,7 +94,7 @@ const char* kUsage =
     "        [--initial-episodes 100] [--planner-episodes 40] [--random-episodes 8] [--epochs 30] [--samples 1000]\n"
     "        [--hand-model F | --hand-transitions 100000 --hand-epochs 100] [--authors true]\n"
     "        [--method sim_cem --threads 2] [--execute mean|best] [--warm-start false] [--start settled|authors]\n"
-    "        [--pretrain-only true]\n"
+    "        [--pretrain-only true] [--residual true (the net predicts the change; false: the next state)]\n"
     "                                the in-hand study: online loop per task/method/seed, resumable; inhand.csv\n"
     "  eval adaptation [--hand myohand,shadow,allegro] [--setting quasi_static] [--broken A,B] [--fatigue 0.8,0.6,..]\n"
     "        [--fatigue-group A,B] [--finetune-samples 1000] [--eval-samples 500] [--finetune-epochs 30]\n"
@@ -98,7 +104,7 @@ const char* kUsage =
     "  eval adaptation --online [--hand allegro] [--setting quasi_static] [--fatigue 0.6,0.4] [--broken A,B]\n"
     "        [--targets 400] [--fault-after 150] [--block 25] [--steps 3] [--calibration-steps 100] [--finetune-epochs 30]\n"
     "        [--finetune-learning-rate 1e-3] [--min-samples 100] [--refit-every 100] [--seed 0] [--out docs/results]\n"
-    "        [--through process|ros]\n"
+    "        [--refine-until 1000] [--through process|ros]\n"
     "                                a stream of targets, a fault after N, with and without online adaptation;\n"
     "                                adaptation_online.csv, resumable per run; --through ros: the same streams\n"
     "                                through ROS (adaptation_online.launch, sim in lockstep, planner_node ~adapt),\n"
@@ -231,6 +237,7 @@ int main(int argc, char** argv) {
     if (cmd == "bench" && args.words.size() >= 2 && args.words[1] == "sim") return benchSim(args);
     if (cmd == "bench" && args.words.size() >= 2 && args.words[1] == "train") return benchTrain(args);
     if (cmd == "explore") return explore(args);
+    if (cmd == "train" && args.words.size() >= 2 && args.words[1] == "inhand") return trainInHand(args);
     if (cmd == "train") return train(args);
     if (cmd == "model") return model(args);
     if (cmd == "bag") return bag(args);

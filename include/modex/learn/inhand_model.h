@@ -3,6 +3,7 @@
 // position, object axis) and the MyoHand's 39 muscles, in four variants:
 //   ours          the pretrained hand model (15 + 39 -> 15), frozen, feeding an
 //                 external MLP [predicted hand state, object state] (21) -> next state (21)
+//                 (residual, the default: the MLP predicts the change to [predicted hand, object])
 //   ours_end2end  the same, the hand model trained too
 //   pddm          one monolithic MLP (21 + 39 -> 21), one-step loss
 //   pddm_msl      the same with the multi-step loss
@@ -39,6 +40,11 @@ struct InHandModelInfo {
   int state_dim = 21, action_dim = 39;
   int frames_per_step = 5;
   std::vector<int> hidden;   // the external MLP (factorized) or the monolithic one
+  // The MLP predicts the change of the state (factorized: from [predicted hand state,
+  // current object state]) rather than the next state itself: an untrained net then
+  // predicts "nothing moves", which a small object step is close to. Files without
+  // the field are absolute (written before it existed).
+  bool residual = false;
   std::vector<float> state_mean, state_std;  // per state dimension
   nlohmann::json hand_model;  // factorized: the info of the hand model it was built on (and its file)
   nlohmann::json training, provenance;
@@ -59,7 +65,7 @@ struct InHandNetImpl : torch::nn::Module {
   torch::Tensor handInput(const torch::Tensor& state_n) const;
   torch::Tensor handOutputToState(const torch::Tensor& hand_next_n) const;
 
-  bool factorized = false;
+  bool factorized = false, residual = false;
   Mlp hand{nullptr}, external{nullptr};  // monolithic: external alone, over [state_n, action]
   torch::Tensor to_hand_scale, to_hand_shift, from_hand_scale, from_hand_shift;
 };
@@ -80,6 +86,7 @@ struct InHandTrainConfig {
   double validation_fraction = 0.1;
   std::uint64_t seed = 0;
   int threads = 1;
+  bool residual = true;      // a fresh model's net predicts the change of the state (InHandModelInfo::residual)
   void validate() const;
 };
 
@@ -94,6 +101,10 @@ struct InHandTrainReport {
   double train_loss = 0, validation_loss = 0;
   double validation_object_mae_m = 0;  // one-step |object position error|, metres, mean over held-out pairs
   double validation_axis_mae = 0;      // one-step |object axis error|, mean over held-out pairs
+  // The same for "nothing moves" (next = current): what a model must beat to know anything.
+  double static_object_mae_m = 0, static_axis_mae = 0;
+  // Open loop over the planner's horizon (7 steps, on its own predictions), at its last step.
+  double validation_axis_mae_h7 = 0, static_axis_mae_h7 = 0;
   long train_windows = 0, validation_windows = 0;
   double seconds = 0;
   bool stopped = false;  // the callback asked to stop before config.epochs

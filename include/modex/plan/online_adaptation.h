@@ -39,6 +39,9 @@ struct OnlineAdaptationConfig {
   int min_samples = 100;         // transitions under the fault before the first fine-tune
   int refit_every = 100;         // new transitions between two fine-tunes
   int buffer_capacity = 5000;    // the oldest transitions go first
+  int refine_until = 1000;       // after a recovery, go on collecting and fine-tuning every refit_every until the
+                                 //   fault's buffer holds this many (the paper's 1,000 fine-tune samples): the
+                                 //   first adapted model saw a few hundred; 0: stop at the recovery
   int epochs = 30;               // per fine-tune (the paper's adaptation study: 30)
   double learning_rate = 1e-4;   // the trainer's (Adam)
   int horizon = 0;               // forward windows; 0: the trainer's default for the setting
