@@ -74,9 +74,12 @@ double maxChange(learn::Mlp& net, const std::vector<torch::Tensor>& before) {
   return d;
 }
 
-std::shared_ptr<learn::LearnedInHandModel> trainedModel(InHandMethod m, const fs::path& file, int epochs = 1) {
+std::shared_ptr<learn::LearnedInHandModel> trainedModel(InHandMethod m, const fs::path& file, int epochs = 1,
+                                                         bool residual = true) {
   learn::InternalModel hand = handModel();
-  learn::InHandLearner l(m, "reorient8", {64, 64}, learn::isFactorized(m) ? &hand : nullptr, quick(m, epochs));
+  learn::InHandTrainConfig cfg = quick(m, epochs);
+  cfg.residual = residual;
+  learn::InHandLearner l(m, "reorient8", {64, 64}, learn::isFactorized(m) ? &hand : nullptr, cfg);
   l.train(randomData());
   l.saveModel(file.string());
   return std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(file.string()));
@@ -205,8 +208,9 @@ TEST(InHandLearn, ModelFilesDescribeThemselvesAndPredictAsTrained) {
 
 TEST(InHandPlan, FastRolloutMatchesTheNetworkForEveryMethodAndThreadCount) {
   const TransitionSet& d = randomData();
-  for (InHandMethod m : {InHandMethod::kOurs, InHandMethod::kPddm}) {
-    auto model = trainedModel(m, scratch(learn::inhandMethodName(m) + ".modex"));
+  for (InHandMethod m : {InHandMethod::kOurs, InHandMethod::kPddm}) for (bool residual : {true, false}) {
+    auto model = trainedModel(m, scratch(learn::inhandMethodName(m) + ".modex"), 1, residual);
+    ASSERT_EQ(model->info.residual, residual) << "the file says what the net predicts";
     const torch::Tensor start = torch::from_blob(const_cast<float*>(d.states.data()), {21}).clone();
     torch::manual_seed(1);
     const torch::Tensor actions = torch::rand({37, 4, 39}) * 2 - 1;
@@ -223,7 +227,8 @@ TEST(InHandPlan, FastRolloutMatchesTheNetworkForEveryMethodAndThreadCount) {
       torch::Tensor traj;
       dyn.rollout(start, actions, &traj);
       EXPECT_TRUE(torch::allclose(traj, want, 1e-4, 1e-5))
-          << learn::inhandMethodName(m) << " threads " << threads << ": max diff "
+          << learn::inhandMethodName(m) << (residual ? " residual" : " absolute") << " threads " << threads
+          << ": max diff "
           << (traj - want).abs().max().item<double>();
     }
   }
@@ -461,4 +466,39 @@ TEST(InHandPlan, DISABLED_MeasureTowardsTheGoal) {
     better += g[0] > g[1];
   }
   std::printf("mean gain mpc %.3f random %.3f, mpc better in %d of 8\n", gain_mpc / 8, gain_rand / 8, better);
+}
+
+// Residual nets (the default) predict the change: with the last layer zeroed the object does not
+// move (factorized: the hand goes where the hand model says); files written before the field
+// existed read as absolute.
+TEST(InHandLearn, AResidualNetPredictsTheChangeAndOldFilesAreAbsolute) {
+  const TransitionSet& d = randomData();
+  learn::InternalModel hand = handModel();
+  for (InHandMethod m : {InHandMethod::kOurs, InHandMethod::kPddm}) {
+    learn::InHandLearner l(m, "reorient8", {32}, learn::isFactorized(m) ? &hand : nullptr, quick(m, 1));
+    l.train(d);
+    ASSERT_TRUE(l.info().residual);
+    {
+      torch::NoGradGuard no_grad;
+      auto params = l.net()->external->parameters();
+      params[params.size() - 1].zero_();
+      params[params.size() - 2].zero_();
+    }
+    const fs::path file = scratch("residual_" + learn::inhandMethodName(m) + ".modex");
+    l.saveModel(file.string());
+    auto model = learn::loadLearnedInHandModel(file.string());
+    const torch::Tensor s = torch::from_blob(const_cast<float*>(d.states.data()), {4, 21}).clone();
+    const torch::Tensor a = torch::from_blob(const_cast<float*>(d.actions.data()), {4, 39}).clone();
+    const torch::Tensor next = model.predictNext(s, a);
+    EXPECT_TRUE(torch::allclose(next.slice(1, 15), s.slice(1, 15), 1e-4, 1e-5)) << learn::inhandMethodName(m);
+    if (!learn::isFactorized(m)) {
+      EXPECT_TRUE(torch::allclose(next, s, 1e-4, 1e-5));
+    } else {
+      EXPECT_FALSE(torch::allclose(next.slice(1, 0, 15), s.slice(1, 0, 15), 1e-4, 1e-5))
+          << "the fingertips move as the hand model predicts";
+    }
+    nlohmann::json old = model.info.toJson();
+    old.erase("residual");
+    EXPECT_FALSE(learn::InHandModelInfo::fromJson(old, "an old file").residual);
+  }
 }

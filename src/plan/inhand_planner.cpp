@@ -14,6 +14,7 @@ InHandDynamics::InHandDynamics(std::shared_ptr<learn::LearnedInHandModel> model,
   torch::NoGradGuard no_grad;
   auto& net = *model_->net;
   factorized_ = net.factorized;
+  residual_ = net.residual;
   mean_ = torch::tensor(model_->info.state_mean);
   std_ = torch::tensor(model_->info.state_std);
   const int64_t a = model_->info.action_dim;
@@ -50,12 +51,17 @@ void InHandDynamics::rolloutPart(Workspace& w, const torch::Tensor& start_n, con
     if (factorized_) {
       const torch::Tensor& hand_next = w.hand.run({state.slice(1, 0, hd), a});
       out = &w.external.run({hand_next, state.slice(1, hd)});
+      if (residual_) state.slice(1, 0, hd).copy_(hand_next);  // the change is to [predicted hand, object]
     } else {
       out = &w.external.run({state, a});
     }
-    state.copy_(*out);
+    if (residual_) {
+      state.add_(*out);
+    } else {
+      state.copy_(*out);
+    }
     torch::Tensor step = traj.select(1, t);
-    torch::addcmul_out(step, mean_, *out, std_);  // denormalised: out * std + mean
+    torch::addcmul_out(step, mean_, state, std_);  // denormalised: state * std + mean
   }
 }
 

@@ -31,7 +31,7 @@ class InHandDynamics : public Dynamics {
   void rolloutPart(Workspace& w, const torch::Tensor& start_n, const torch::Tensor& actions, torch::Tensor traj);
 
   std::shared_ptr<learn::LearnedInHandModel> model_;
-  bool factorized_ = false;
+  bool factorized_ = false, residual_ = false;  // as the net (learn::InHandNetImpl)
   std::vector<Workspace> workspaces_;  // one per thread
   std::unique_ptr<PartPool> pool_;
   torch::Tensor mean_, std_;
