@@ -88,7 +88,8 @@ int run(ros::NodeHandle& nh, ros::NodeHandle& pnh) {
   ros::ServiceClient info = nh.serviceClient<modex::GetHandInfo>(hand_ns + "/get_info");
   ros::ServiceClient reset = nh.serviceClient<modex::ResetHand>(hand_ns + "/reset");
   ros::ServiceClient fault = nh.serviceClient<modex::SetActuatorFault>(hand_ns + "/set_fault");
-  ros::ServiceClient reach = nh.serviceClient<modex::Reach>(planner_ns + "/reach");
+  // persistent: one connection for the thousands of calls of a stream (a new one per call can fail under load)
+  ros::ServiceClient reach = nh.serviceClient<modex::Reach>(planner_ns + "/reach", true);
   const ros::Duration wait(pnh.param("wait", 60.0));
   for (auto* c : {&info, &reset, &fault, &reach}) {
     if (!c->waitForExistence(wait)) throw Error("no service " + c->getService() + " within the ~wait seconds");
@@ -148,7 +149,14 @@ int run(ros::NodeHandle& nh, ros::NodeHandle& pnh) {
     r.request.target.assign(target.data_ptr<double>(), target.data_ptr<double>() + target.numel());
     r.request.method = "modex";
     r.request.max_steps = steps_per_target;
-    if (!reach.call(r)) throw Error(reach.getService() + " failed on target " + std::to_string(t));
+    for (int attempt = 1; !reach.call(r); ++attempt) {
+      // the transport failed (the planner answered every valid request so far): reconnect and retry;
+      // the target may then be reached twice, which the stream tolerates
+      if (attempt == 3) throw Error(reach.getService() + " failed 3 times on target " + std::to_string(t));
+      ROS_WARN("online_adaptation_study: %s failed on target %d; reconnecting", reach.getService().c_str(), t);
+      reach = nh.serviceClient<modex::Reach>(planner_ns + "/reach", true);
+      if (!reach.waitForExistence(wait)) throw Error("no service " + reach.getService() + " within the ~wait seconds");
+    }
     if (!r.response.success) throw Error(reach.getService() + " refused target " + std::to_string(t) + ": " + r.response.message);
     steps += r.response.steps;
     int swaps = 0;
