@@ -228,11 +228,11 @@ def adaptation(out):
     plt.close(fig)
 
 
-def adaptation_online(out):
-    """adaptation_online.csv: one panel per hand and scenario, reach success per block of targets
-    against the targets reached, with online adaptation (solid) and without (dashed); the fault's
-    target dotted."""
-    path = os.path.join(out, "adaptation_online.csv")
+def adaptation_online(out, stem="adaptation_online"):
+    """adaptation_online.csv (in-process) or adaptation_online_ros.csv (through ROS): one panel per
+    hand and scenario, reach success per block of targets against the targets reached, with online
+    adaptation (solid) and without (dashed); the fault's target dotted."""
+    path = os.path.join(out, stem + ".csv")
     if not os.path.exists(path):
         return
     r = rows(path)
@@ -281,7 +281,7 @@ def adaptation_online(out):
             if row == 0 and col == 0:
                 ax.legend(fontsize=6)
     fig.tight_layout()
-    save(fig, os.path.join(out, "adaptation_online.png"), dpi=110)
+    save(fig, os.path.join(out, stem + ".png"), dpi=110)
     plt.close(fig)
 
 
@@ -296,3 +296,4 @@ if __name__ == "__main__":
     inhand(out)
     adaptation(out)
     adaptation_online(out)
+    adaptation_online(out, "adaptation_online_ros")

@@ -383,3 +383,53 @@ TEST(OnlineStudy, BlocksRowsAndSummaryAreWhatTheCsvSays) {
   EXPECT_EQ(key, plan::onlineStudyRunKey("allegro", Setting::kQuasiStatic, "fatigue 0.4 (all)", true, 3));
   EXPECT_THROW(plan::OnlineBlocks(0, 10), Error);
 }
+
+// The in-process study: a stream with fatigue 0.4 after 30 targets; a fine-tune is taken after at
+// most fine_tune_steps executed steps, so the first adapted model comes at a step the machine's
+// load does not move; without adaptation nothing is swapped.
+TEST(OnlineStudy, InProcessStreamAdaptsWithinTheFineTuneSpan) {
+  const modex::testing::SmallAllegroModels small = modex::testing::trainSmallAllegroModels();
+  const auto scenarios = plan::adaptationScenarios(small.hand, {"ffa0"}, {0.4}, {});
+  const plan::AdaptationScenario& fatigue = scenarios.back();
+  ASSERT_EQ(fatigue.name, "fatigue 0.4 (all)");
+  const auto targets = plan::targetsUnderFault(small.models.simulator, fatigue, Setting::kQuasiStatic, 150, 0);
+  plan::OnlineStudyConfig cfg;
+  cfg.fault_after = 30;
+  cfg.block = 10;
+  cfg.max_steps = 3;
+  cfg.fine_tune_steps = 40;
+  cfg.planner = plan::PlannerConfig::defaults(Setting::kQuasiStatic, "allegro");
+  cfg.planner.threads = 1;
+  cfg.planner.samples = 200;
+  cfg.adaptation.calibration_steps = 20;
+  cfg.adaptation.window = 5;
+  cfg.adaptation.min_samples = 50;
+  cfg.adaptation.refit_every = 50;
+  cfg.adaptation.epochs = 100;
+  cfg.adaptation.learning_rate = 1e-3;
+  const plan::OnlineStudyRun on = plan::runOnlineStudy(small.models.simulator, small.models, fatigue, targets, cfg);
+  ASSERT_EQ(on.blocks.size(), 15u);
+  EXPECT_EQ(on.fault_step, on.blocks[2].steps_end);
+  ASSERT_GT(on.declared_step, on.fault_step) << "the fault was not declared";
+  ASSERT_GT(on.first_swap_step, on.declared_step) << "no adapted model";
+  // the first fine-tune starts once 50 transitions of the fault are kept and is taken within 40 steps
+  EXPECT_LE(on.first_swap_step, on.declared_step + 50 + 40 + 1);
+  const double first_faulty = on.blocks[3].success;
+  const double last = (on.blocks[12].success + on.blocks[13].success + on.blocks[14].success) / 3;
+  const double last_mm = (on.blocks[12].mean_error_mm + on.blocks[13].mean_error_mm + on.blocks[14].mean_error_mm) / 3;
+  std::printf("in-process stream: healthy %.2f, first faulty block %.2f (%.1f mm), last three %.2f (%.1f mm); "
+              "declared %ld, swapped %ld steps after the fault, %d swaps\n",
+              on.blocks[0].success, first_faulty, on.blocks[3].mean_error_mm, last, last_mm,
+              on.declared_step - on.fault_step, on.first_swap_step - on.fault_step, on.blocks.back().swaps);
+  // measured (seeds 0-4, this machine): first faulty block 0.00 (40-42 mm), last three 0.77-0.87 (10.6-11.5 mm),
+  // swapped 90 steps after the fault (declared 5-6 + 45 to fill the buffer + 40)
+  EXPECT_GE(last, first_faulty + 0.3) << "the adapted models reach again";
+  EXPECT_LT(last_mm, 0.6 * on.blocks[3].mean_error_mm);
+  cfg.adapt = false;
+  const plan::OnlineStudyRun off = plan::runOnlineStudy(small.models.simulator, small.models, fatigue, targets, cfg);
+  EXPECT_EQ(off.first_swap_step, -1);
+  EXPECT_EQ(off.blocks.back().phase, "off");
+  EXPECT_LE(off.blocks.back().success, first_faulty + 0.2) << "without adaptation the fault stays";
+  std::printf("without adaptation: last block %.2f (%.1f mm)\n", off.blocks.back().success,
+              off.blocks.back().mean_error_mm);
+}

@@ -114,7 +114,7 @@ OnlineStudyRun runOnlineStudy(std::shared_ptr<const SimModel> sim, const ModelSe
   MpcConfig mpc;
   mpc.max_steps = cfg.max_steps;
   mpc.success_threshold_m = hand.success_threshold_m;
-  long steps = 0;
+  long steps = 0, fine_tune_since = -1;
   int swaps = 0;
   OnlineBlocks blocks(cfg.block, static_cast<int>(targets.size()));
   for (size_t t = 0; t < targets.size(); ++t) {
@@ -133,7 +133,15 @@ OnlineStudyRun runOnlineStudy(std::shared_ptr<const SimModel> sim, const ModelSe
       if (!adapter) return;
       const AdaptationStep st = adapter->record(s, a, n, episode);
       if (st.fault_declared && run.declared_step < 0) run.declared_step = steps;
+      if (!adapter->fineTuning()) {
+        fine_tune_since = -1;
+      } else if (fine_tune_since < 0) {
+        fine_tune_since = steps;
+      } else if (cfg.fine_tune_steps > 0 && steps - fine_tune_since >= cfg.fine_tune_steps) {
+        adapter->waitForFineTune();  // a fine-tune spans at most fine_tune_steps of the stream
+      }
       if (std::optional<AdaptationOutcome> o = adapter->takeOutcome()) {
+        fine_tune_since = -1;
         run.fine_tune_s += o->seconds;
         if (o->accepted) {
           planner.replaceModels(o->models);  // between two planning steps

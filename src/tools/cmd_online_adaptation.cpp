@@ -118,6 +118,8 @@ int evalOnlineAdaptation(const Args& args) {
   cfg.adaptation.min_samples = static_cast<int>(args.number("min-samples", cfg.adaptation.min_samples));
   cfg.adaptation.refit_every = static_cast<int>(args.number("refit-every", cfg.adaptation.refit_every));
   cfg.adaptation.calibration_steps = static_cast<int>(args.number("calibration-steps", 100));
+  cfg.fine_tune_steps = static_cast<int>(args.number("fine-tune-steps", cfg.fine_tune_steps));
+  if (cfg.fine_tune_steps < 0) throw Error("--fine-tune-steps must be >= 0 (0: never wait for a fine-tune)");
   cfg.adaptation.refine_until = static_cast<int>(args.number("refine-until", cfg.adaptation.refine_until));
   cfg.adaptation.validate();
   if (count <= cfg.fault_after) throw Error("--targets must be more than --fault-after");

@@ -20,6 +20,11 @@ struct OnlineStudyConfig {
   int block = 25;          // targets per row
   int max_steps = 3;       // MPC steps per target
   bool adapt = true;
+  // In-process the stream is not paced (hundreds of steps a second), so how many steps a
+  // background fine-tune spans would depend on the machine's load. A fine-tune is taken
+  // after at most this many executed steps (the study waits for it then); about what one
+  // spans at lockstep through ROS (100-200 steps) or on a 10 Hz hand (10-20 s). 0: never wait.
+  int fine_tune_steps = 100;
   OnlineAdaptationConfig adaptation;
   PlannerConfig planner;
   std::uint64_t seed = 0;
