@@ -178,6 +178,8 @@ TEST(OnlineAdaptationNode, AdaptsToFatigueBetweenStepsWithoutSlowingTheControlLo
               tuning.empty() ? 0.0 : 1000 * *std::max_element(tuning.begin(), tuning.end()), tuning.size());
   ASSERT_GE(tuning.size(), 3u) << "too few commands during fine-tunes to measure";
   EXPECT_LE(median(tuning), 1.2 * median(healthy));
+  // the goal: never more than 20 % late (measured 2026-12-21: largest 1.04-1.05 x the healthy median)
+  EXPECT_LE(*std::max_element(tuning.begin(), tuning.end()), 1.2 * median(healthy));
 }
 
 int main(int argc, char** argv) {
