@@ -495,6 +495,26 @@ TEST(EvalReach, StudiesListTheirCellsAndRefuseAnIndexOutOfRange) {
   }
 }
 
+// `modex train inhand`: every option is checked before data are read or a net is trained.
+TEST(TrainInHand, BadInputIsRefusedNamingItBeforeAnyTraining) {
+  int status = 0;
+  const std::string cli = std::string(MODEX_CLI) + " train inhand";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"", "--data FILE"},
+      {" --data /nonexistent/data.transitions", "/nonexistent/data.transitions"},
+      {" --data /nonexistent/d --method teleport", "pddm_msl"},
+      {" --data /nonexistent/d --residual maybe", "--residual must be true or false"},
+      {" --data /nonexistent/d --episodes 1 --horizon 0", "horizon must be in [1, 1000]"},
+      {" --data /nonexistent/d --threads 0", "--threads"},
+  };
+  for (const auto& [args, expect] : cases) {
+    const std::string out = run(cli + args, &status);
+    EXPECT_NE(status, 0) << args;
+    EXPECT_NE(out.find(expect), std::string::npos) << args << ": " << out;
+    EXPECT_EQ(out.find("epoch"), std::string::npos) << "no training before the check: " << out;
+  }
+}
+
 TEST(EvalReach, BadInputIsRefusedBeforeAnyWork) {
   int status = 0;
   for (const std::string& bad : {std::string(" --hands robotic"), std::string(" --methods fm_cem,teleport"),

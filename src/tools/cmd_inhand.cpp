@@ -423,6 +423,12 @@ int trainInHand(const Args& args) {
   tc.learning_rate = args.number("lr", tc.learning_rate);
   tc.threads = plan::checkedThreads(args.number("threads", 1), "--threads");
   tc.residual = flag(args, "residual", true);
+  // the MPC episodes' planner, checked before any training
+  plan::PlannerConfig pc = plan::inhandPlannerConfig();
+  pc.samples = static_cast<int>(args.number("samples", pc.samples));
+  pc.horizon = static_cast<int>(args.number("horizon", pc.horizon));
+  pc.iterations = static_cast<int>(args.number("iterations", pc.iterations));
+  pc.validate(plan::Method::kFmCem);  // ranges named in its errors
   const TransitionSet data = plan::loadTransitions(data_path);
   std::unique_ptr<learn::InternalModel> hand;
   if (learn::isFactorized(method)) {
@@ -453,8 +459,7 @@ int trainInHand(const Args& args) {
   // The model at work: MPC episodes as the study's (paper's planner and cost), seeds fixed so
   // that two models meet the same variants, goals and poses.
   auto model = std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(out));
-  plan::PlannerConfig pc = plan::inhandPlannerConfig();
-  pc.samples = static_cast<int>(args.number("samples", pc.samples));
+  std::printf("MPC: CEM %d samples x horizon %d x %d iterations\n", pc.samples, pc.horizon, pc.iterations);
   plan::InHandMpc mpc(model, pc, {}, tc.threads);
   InHandOptions options;
   InHandEnv env(task, options);

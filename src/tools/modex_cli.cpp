@@ -54,7 +54,7 @@ const char* kUsage =
     "                                train a forward or inverse model; resumes from its checkpoint\n"
     "  train inhand --data run/data.transitions [--method ours|ours_end2end|pddm|pddm_msl] [--hand-model H]\n"
     "        [--task reorient8] [--epochs 30] [--lr 1e-4] [--residual true] [--seed 0] [--threads 1] [--out F]\n"
-    "        [--episodes N --samples 1000]\n"
+    "        [--episodes N --samples 1000 --horizon 7 --iterations 3]\n"
     "                                an in-hand model on recorded in-hand data; held-out errors beside \"nothing moves\";\n"
     "                                --episodes: then N MPC episodes with it (fixed seeds), success and drops\n"
     "  model info <file>             what a model file says about itself\n"
