@@ -34,6 +34,7 @@ namespace {
 
 // The scenario named `name`, as plan::adaptationScenarios names them.
 plan::AdaptationScenario scenarioNamed(const HandDescription& hand, const std::string& name) {
+  // one named broken actuator: an empty list would make adaptationScenarios pick four of its own
   std::vector<std::string> broken{hand.actuators.front()};
   std::vector<double> fatigue;
   if (name.rfind("broken ", 0) == 0) broken = {name.substr(7)};
@@ -126,11 +127,10 @@ int run(ros::NodeHandle& nh, ros::NodeHandle& pnh) {
                       " healthy steps: raise ~fault_after or lower the planner's ~adapt_calibration_steps");
         }
       }
-      const bool all = static_cast<int>(scenario.actuators.size()) == hand.action_dim;
-      std::vector<std::string> names;
-      if (all) names = {"*"};
-      for (int id : scenario.actuators) {
-        if (!all) names.push_back(hand.actuators[id]);
+      std::vector<std::string> names{"*"};  // every actuator: one call
+      if (static_cast<int>(scenario.actuators.size()) != hand.action_dim) {
+        names.clear();
+        for (int id : scenario.actuators) names.push_back(hand.actuators[id]);
       }
       for (const auto& name : names) {
         modex::SetActuatorFault f;

@@ -448,17 +448,21 @@ int trainInHand(const Args& args) {
               "7 steps open loop: axis %.4f (nothing moves: %.4f); validation loss %.4f; %.0f s\n",
               1000 * r.validation_object_mae_m, 1000 * r.static_object_mae_m, r.validation_axis_mae, r.static_axis_mae,
               r.validation_axis_mae_h7, r.static_axis_mae_h7, r.validation_loss, r.seconds);
-  std::string out = args.get("out", "");
+  const std::string out = args.get("out", "");
   const int episodes = static_cast<int>(args.number("episodes", 0));
-  if (out.empty() && episodes > 0) out = (fs::temp_directory_path() / ("modex_inhand_" + std::to_string(::getpid()) + ".modex")).string();
   if (!out.empty()) {
     learner.saveModel(out);
     std::printf("train inhand: model written to %s\n", out.c_str());
   }
   if (episodes <= 0) return 0;
   // The model at work: MPC episodes as the study's (paper's planner and cost), seeds fixed so
-  // that two models meet the same variants, goals and poses.
-  auto model = std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(out));
+  // that two models meet the same variants, goals and poses. Loaded from its file, as the
+  // planner always is (a temporary one when --out is not given).
+  const std::string file =
+      out.empty() ? (fs::temp_directory_path() / ("modex_inhand_" + std::to_string(::getpid()) + ".modex")).string() : out;
+  if (out.empty()) learner.saveModel(file);
+  auto model = std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(file));
+  if (out.empty()) fs::remove(file);
   std::printf("MPC: CEM %d samples x horizon %d x %d iterations\n", pc.samples, pc.horizon, pc.iterations);
   plan::InHandMpc mpc(model, pc, {}, tc.threads);
   InHandOptions options;
