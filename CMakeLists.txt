@@ -26,7 +26,7 @@ pkg_check_modules(SECCOMP REQUIRED IMPORTED_TARGET libseccomp)  # the cost sandb
 add_message_files(FILES HandState.msg HandCommand.msg Transition.msg TrainProgress.msg ObjectState.msg
   InHandObjectState.msg AdaptationStatus.msg RealtimeStatus.msg)
 add_service_files(FILES GetHandInfo.srv ResetHand.srv StepHand.srv SetActuatorFault.srv
-  TrainModel.srv FineTuneModel.srv PlanReach.srv Reach.srv Gesture.srv SetInHandGoal.srv Reorient.srv)
+  TrainModel.srv FineTuneModel.srv PlanReach.srv Reach.srv Gesture.srv SetInHandGoal.srv Reorient.srv Rotate.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs)
 
 catkin_package(
@@ -55,6 +55,8 @@ target_sources(modex_core PRIVATE src/core/inhand.cpp)
 target_sources(modex_core PRIVATE src/core/inhand_sim.cpp)
 # the XHAND with the paper's real-world objects (issue 15: sim_hand_node ~scene cube|orange|cylinder)
 target_sources(modex_core PRIVATE src/core/object_scene.cpp)
+# where an in-hand state's parts lie per hand, and the XHAND's rotation task (issue 15)
+target_sources(modex_core PRIVATE src/core/inhand_layout.cpp src/core/rotation_task.cpp)
 
 # --- learning: the networks (libtorch). Few translation units include torch: they build slowly ---
 add_library(modex_learn
@@ -184,9 +186,13 @@ target_link_libraries(sim_camera_node modex_render ${catkin_LIBRARIES})
 target_include_directories(sim_camera_node PRIVATE ${catkin_INCLUDE_DIRS})
 add_executable(trainer_node src/nodes/trainer_node.cpp)
 target_link_libraries(trainer_node modex_ros modex_learn)
-add_executable(planner_node src/nodes/planner_node.cpp src/nodes/reorient_service.cpp
+add_executable(planner_node src/nodes/planner_node.cpp src/nodes/reorient_service.cpp src/nodes/rotate_service.cpp
   src/nodes/adaptation_monitor.cpp)
 target_link_libraries(planner_node modex_ros modex_plan modex_gesture)
+# the paper's real-world in-hand experiment, rehearsed through the nodes (real_inhand.launch)
+add_executable(real_inhand_rehearsal_node src/nodes/real_inhand_rehearsal_node.cpp)
+target_link_libraries(real_inhand_rehearsal_node modex_ros)
+add_dependencies(real_inhand_rehearsal_node ${PROJECT_NAME}_generate_messages_cpp)
 # drives planner_node and sim_hand_node through the online adaptation study (adaptation_online.launch)
 add_executable(online_adaptation_study_node src/nodes/online_adaptation_study_node.cpp)
 target_link_libraries(online_adaptation_study_node modex_ros modex_plan)

@@ -1,5 +1,6 @@
 #include "modex/learn/inhand_model.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -72,7 +73,8 @@ InHandModelInfo InHandModelInfo::fromJson(const nlohmann::json& j, const std::st
     i.hand_model = j.value("hand_model", nlohmann::json());
     i.training = j.value("training", nlohmann::json());
     i.provenance = j.value("provenance", nlohmann::json());
-    if (i.state_dim != 21 || i.action_dim != 39 || i.hidden.empty() ||
+    const InHandLayout& layout = inhandLayout(i.hand);
+    if (i.state_dim != layout.stateDim() || i.action_dim != layout.action_dim || i.hidden.empty() ||
         i.state_mean.size() != static_cast<size_t>(i.state_dim) || i.state_std.size() != i.state_mean.size()) {
       throw Error(where + ": inconsistent dimensions (state " + std::to_string(i.state_dim) + ", action " +
                   std::to_string(i.action_dim) + ", normaliser " + std::to_string(i.state_mean.size()) + ")");
@@ -85,7 +87,7 @@ InHandModelInfo InHandModelInfo::fromJson(const nlohmann::json& j, const std::st
 
 // ------------------------------------------------------------------ network
 InHandNetImpl::InHandNetImpl(const InHandModelInfo& info, const ModelInfo* hand_architecture)
-    : factorized(isFactorized(info.method)), residual(info.residual) {
+    : factorized(isFactorized(info.method)), residual(info.residual), hand_dim(info.layout().hand_dim) {
   if (factorized) {
     if (!hand_architecture) {
       throw Error("method '" + inhandMethodName(info.method) + "' needs the pretrained hand model");
@@ -95,17 +97,17 @@ InHandNetImpl::InHandNetImpl(const InHandModelInfo& info, const ModelInfo* hand_
     external = register_module("external", Mlp(info.state_dim, info.hidden, info.state_dim));
     // the affine maps between this model's normalisation and the hand model's;
     // buffers, so they travel with the module (zero until the normaliser is set)
-    to_hand_scale = register_buffer("to_hand_scale", torch::zeros({kInHandHandDim}));
-    to_hand_shift = register_buffer("to_hand_shift", torch::zeros({kInHandHandDim}));
-    from_hand_scale = register_buffer("from_hand_scale", torch::zeros({kInHandHandDim}));
-    from_hand_shift = register_buffer("from_hand_shift", torch::zeros({kInHandHandDim}));
+    to_hand_scale = register_buffer("to_hand_scale", torch::zeros({hand_dim}));
+    to_hand_shift = register_buffer("to_hand_shift", torch::zeros({hand_dim}));
+    from_hand_scale = register_buffer("from_hand_scale", torch::zeros({hand_dim}));
+    from_hand_shift = register_buffer("from_hand_shift", torch::zeros({hand_dim}));
   } else {
     external = register_module("external", Mlp(info.state_dim + info.action_dim, info.hidden, info.state_dim));
   }
 }
 
 torch::Tensor InHandNetImpl::handInput(const torch::Tensor& state_n) const {
-  return state_n.slice(1, 0, kInHandHandDim) * to_hand_scale + to_hand_shift;
+  return state_n.slice(1, 0, hand_dim) * to_hand_scale + to_hand_shift;
 }
 
 torch::Tensor InHandNetImpl::handOutputToState(const torch::Tensor& hand_next_n) const {
@@ -118,7 +120,7 @@ torch::Tensor InHandNetImpl::forward(const torch::Tensor& state_n, const torch::
     return residual ? state_n + out : out;
   }
   const torch::Tensor hand_next = handOutputToState(hand->forward(torch::cat({handInput(state_n), action}, 1)));
-  const torch::Tensor base = torch::cat({hand_next, state_n.slice(1, kInHandHandDim)}, 1);
+  const torch::Tensor base = torch::cat({hand_next, state_n.slice(1, hand_dim)}, 1);
   const torch::Tensor out = external->forward(base);
   return residual ? base + out : out;
 }
@@ -130,7 +132,7 @@ void setHandMaps(InHandNetImpl& net, const InHandModelInfo& info, const nlohmann
   const auto hm = hand_info.at("state_mean").get<std::vector<float>>();
   const auto hs = hand_info.at("state_std").get<std::vector<float>>();
   torch::NoGradGuard no_grad;
-  for (int k = 0; k < kInHandHandDim; ++k) {
+  for (int k = 0; k < net.hand_dim; ++k) {
     const float m = info.state_mean[k], sd = info.state_std[k];
     net.to_hand_scale[k] = sd / hs[k];
     net.to_hand_shift[k] = (m - hm[k]) / hs[k];
@@ -140,16 +142,27 @@ void setHandMaps(InHandNetImpl& net, const InHandModelInfo& info, const nlohmann
 }
 }  // namespace
 
-void checkInHandHandModel(const InternalModel& hand_model, int frames_per_step, const std::string& where) {
+void checkInHandHandModel(const InternalModel& hand_model, int frames_per_step, const std::string& where,
+                          const std::string& hand) {
   const ModelInfo& h = hand_model.info();
+  const InHandLayout& layout = inhandLayout(hand);
   auto refuse = [&](const std::string& why) {
     throw Error(where + " cannot be the in-hand hand model: " + why);
   };
   if (h.kind != ModelKind::kForward) refuse("it is an inverse model, a forward model is needed");
-  if (h.hand != "myohand") refuse("it models the hand '" + h.hand + "', the in-hand tasks use 'myohand'");
-  if (h.state_dim != kInHandHandDim || h.action_dim != 39) {
+  if (h.hand != hand) refuse("it models the hand '" + h.hand + "', this in-hand model is for '" + hand + "'");
+  if (h.state_dim != layout.hand_dim || h.action_dim != layout.action_dim) {
     refuse("its dims are state " + std::to_string(h.state_dim) + " / action " + std::to_string(h.action_dim) +
-           ", expected 15 fingertip coordinates / 39 muscles");
+           ", expected " + std::to_string(layout.hand_dim) + " " +
+           (layout.hand_state == "joints" ? "joint positions (a model over fingertips has 15)" : "fingertip coordinates") +
+           " / " + std::to_string(layout.action_dim) + " actions");
+  }
+  if (hand == "xhand") {
+    // the real-world rotation runs at the XHAND's 10 Hz: the sequential step
+    if (h.setting != Setting::kSequential) {
+      refuse("it was trained in the quasi-static setting; the rotation runs in the sequential one (10 Hz, 50 frames)");
+    }
+    return;
   }
   const nlohmann::json& p = h.provenance;
   if (p.value("scene", "") != "inhand") {
@@ -189,12 +202,22 @@ std::vector<int> defaultInHandHidden(InHandMethod method, const std::string& tas
   return {512, 512, 512};
 }
 
-void checkInHandData(const TransitionSet& data, const std::string& what) {
-  if (data.state_dim != 21 || data.action_dim != 39 || data.hand != "myohand") {
-    throw Error(what + " is not in-hand data: hand '" + data.hand + "', state " + std::to_string(data.state_dim) +
-                ", action " + std::to_string(data.action_dim) +
-                " (in-hand transitions are MyoHand 21-dimensional states and 39 muscles; reach data have "
-                "15-dimensional fingertip states)");
+void checkInHandData(const TransitionSet& data, const std::string& what, const std::string& hand) {
+  const std::string dims = "hand '" + data.hand + "', state " + std::to_string(data.state_dim) + ", action " +
+                           std::to_string(data.action_dim);
+  const auto& hands = inhandLayoutHands();
+  if (std::find(hands.begin(), hands.end(), data.hand) == hands.end()) {
+    throw Error(what + " is not in-hand data: " + dims + " (in-hand models exist for myohand and xhand)");
+  }
+  const InHandLayout& layout = inhandLayout(data.hand);
+  if (data.state_dim != layout.stateDim() || data.action_dim != layout.action_dim) {
+    throw Error(what + " is not in-hand data: " + dims + " (" + data.hand + " in-hand transitions have " +
+                std::to_string(layout.stateDim()) + "-dimensional states, " + std::to_string(layout.hand_dim) + " " +
+                layout.hand_state + " and the object, and " + std::to_string(layout.action_dim) +
+                " actions; reach data have 15-dimensional fingertip states)");
+  }
+  if (!hand.empty() && data.hand != hand) {
+    throw Error(what + " are " + data.hand + " in-hand data; this model is for '" + hand + "'");
   }
 }
 
@@ -245,17 +268,22 @@ torch::Tensor windowLoss(InHandNet& net, const Windows& w, const torch::Tensor& 
 }  // namespace
 
 InHandLearner::InHandLearner(InHandMethod method, const std::string& task, const std::vector<int>& hidden,
-                             const InternalModel* hand_model, const InHandTrainConfig& config, int frames_per_step)
+                             const InternalModel* hand_model, const InHandTrainConfig& config, int frames_per_step,
+                             const std::string& hand)
     : config_(config) {
   config_.validate();
+  const InHandLayout& layout = inhandLayout(hand);
   info_.method = method;
   info_.task = task;
+  info_.hand = hand;
+  info_.state_dim = layout.stateDim();
+  info_.action_dim = layout.action_dim;
   info_.frames_per_step = frames_per_step;
   info_.hidden = hidden;
   info_.residual = config_.residual;
   if (isFactorized(method)) {
     if (!hand_model) throw Error("method '" + inhandMethodName(method) + "' needs the pretrained hand model");
-    checkInHandHandModel(*hand_model, frames_per_step, "the hand model");
+    checkInHandHandModel(*hand_model, frames_per_step, "the hand model", hand);
     info_.hand_model = hand_model->info().toJson();
   }
   torch::manual_seed(config_.seed);
@@ -284,7 +312,9 @@ void InHandLearner::makeOptimizer() {
 
 InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalise,
                                        const InHandEpochCallback& on_epoch) {
-  checkInHandData(all, "the training data");
+  checkInHandData(all, "the training data", info_.hand);
+  const InHandLayout& layout = info_.layout();
+  const int sd = info_.state_dim;
   all.validate("in-hand training data");
   torch::set_num_threads(config_.threads);
   TransitionSet train_set, val_set;
@@ -298,17 +328,19 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
   if (info_.state_mean.empty() || renormalise) {
     const auto n = static_cast<int64_t>(train_set.size());
     const torch::Tensor s =
-        torch::cat({torch::from_blob(train_set.states.data(), {n, 21}, torch::kFloat32),
-                    torch::from_blob(train_set.next_states.data(), {n, 21}, torch::kFloat32)}, 0);
+        torch::cat({torch::from_blob(train_set.states.data(), {n, sd}, torch::kFloat32),
+                    torch::from_blob(train_set.next_states.data(), {n, sd}, torch::kFloat32)}, 0);
     const torch::Tensor mean = s.mean(0), std_ = s.std(0).clamp_min(1e-3);
-    info_.state_mean.assign(mean.data_ptr<float>(), mean.data_ptr<float>() + 21);
-    info_.state_std.assign(std_.data_ptr<float>(), std_.data_ptr<float>() + 21);
+    info_.state_mean.assign(mean.data_ptr<float>(), mean.data_ptr<float>() + sd);
+    info_.state_std.assign(std_.data_ptr<float>(), std_.data_ptr<float>() + sd);
     setHandMaps(*net_, info_, info_.hand_model);
   }
   const torch::Tensor mean = torch::tensor(info_.state_mean), std_ = torch::tensor(info_.state_std);
   // windows need `horizon` steps inside one episode: shorter (dropped) episodes still give pairs to pddm
   const int h = config_.horizon;
   const Windows tr = toWindows(train_set, mean, std_, h), va = toWindows(val_set, mean, std_, h);
+  const int pb = layout.position_begin, pe = pb + layout.position_dim;
+  const int ob = layout.orientation_begin, oe = ob + layout.orientation_dim;
   const Windows va1 = h == 1 ? va : toWindows(val_set, mean, std_, 1);
   if (tr.starts.size(0) == 0) {
     throw Error("no window of " + std::to_string(h) + " consecutive steps in the in-hand training data");
@@ -354,11 +386,11 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
     const torch::Tensor pred =
         net_->forward(va1.states_n.index_select(0, idx), va1.actions.index_select(0, idx)) * std_ + mean;
     const torch::Tensor err = pred - va1.next_m.index_select(0, idx);
-    r.validation_object_mae_m = err.slice(1, 15, 18).norm(2, 1).mean().item<double>();
-    r.validation_axis_mae = err.slice(1, 18, 21).norm(2, 1).mean().item<double>();
+    r.validation_object_mae_m = err.slice(1, pb, pe).norm(2, 1).mean().item<double>();
+    r.validation_axis_mae = err.slice(1, ob, oe).norm(2, 1).mean().item<double>();
     const torch::Tensor still = (va1.states_n.index_select(0, idx) * std_ + mean) - va1.next_m.index_select(0, idx);
-    r.static_object_mae_m = still.slice(1, 15, 18).norm(2, 1).mean().item<double>();
-    r.static_axis_mae = still.slice(1, 18, 21).norm(2, 1).mean().item<double>();
+    r.static_object_mae_m = still.slice(1, pb, pe).norm(2, 1).mean().item<double>();
+    r.static_axis_mae = still.slice(1, ob, oe).norm(2, 1).mean().item<double>();
   }
   const Windows va7 = toWindows(val_set, mean, std_, 7);
   if (va7.starts.size(0) > 0) {
@@ -366,9 +398,9 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
     torch::Tensor s = va7.states_n.index_select(0, idx);
     for (int t = 0; t < 7; ++t) s = net_->forward(s, va7.actions.index_select(0, idx + t));
     const torch::Tensor last = va7.next_m.index_select(0, idx + 6);
-    r.validation_axis_mae_h7 = ((s * std_ + mean) - last).slice(1, 18, 21).norm(2, 1).mean().item<double>();
+    r.validation_axis_mae_h7 = ((s * std_ + mean) - last).slice(1, ob, oe).norm(2, 1).mean().item<double>();
     r.static_axis_mae_h7 =
-        ((va7.states_n.index_select(0, idx) * std_ + mean) - last).slice(1, 18, 21).norm(2, 1).mean().item<double>();
+        ((va7.states_n.index_select(0, idx) * std_ + mean) - last).slice(1, ob, oe).norm(2, 1).mean().item<double>();
   }
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   info_.training = {{"epochs_per_call", config_.epochs},

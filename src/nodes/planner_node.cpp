@@ -5,6 +5,8 @@
 //                            or a cost function: planned with the quasi-static model, executed
 //   ~reorient (modex/Reorient) in-hand MPC with the learned in-hand model (~inhand_model)
 //                            against a hand serving an in-hand scene (reorient_service.h)
+//   ~rotate (modex/Rotate)   the XHAND's real-world rotation about z: MPC through ~rotate_model
+//                            on the joints and the tag tracker's object state (rotate_service.h)
 //   ~stop  (std_srvs/Trigger) ends a running reach or reorientation after its current step, a gesture at once
 //          (a running sandboxed evaluation is interrupted); the hand holds
 // Cost functions from an LLM or a request's `source` are compiled and run only
@@ -60,6 +62,7 @@
 #include "modex/ros/conversions.h"
 #include "adaptation_monitor.h"
 #include "reorient_service.h"
+#include "rotate_service.h"
 
 namespace modex {
 
@@ -207,6 +210,7 @@ class PlannerNode {
     services_.push_back(pnh.advertiseService("stop", &PlannerNode::onStop, this));
     services_.push_back(pnh.advertiseService("gesture", &PlannerNode::onGesture, this));
     reorient_ = std::make_unique<ReorientService>(pnh, hand_nh_, &stop_, &busy_);
+    rotate_ = std::make_unique<RotateService>(pnh, hand_nh_, &stop_, &busy_);
     ROS_INFO("planner_node: hand '%s' (%d fingertips, %d actions), %s setting, %s MPC, %d planner threads (%s)",
              hand_.name.c_str(), hand_.state_dim / 3, hand_.action_dim, settingName(setting_).c_str(), mode_.c_str(),
              threads_, plan::mathThreadsDescription().c_str());
@@ -824,6 +828,7 @@ class PlannerNode {
   std::unique_ptr<gesture::CostSandbox> sandbox_;  // null: it could not start (sandbox_problem_ says why)
   std::string sandbox_problem_;
   std::unique_ptr<ReorientService> reorient_;
+  std::unique_ptr<RotateService> rotate_;
   std::unique_ptr<AdaptationMonitor> adaptation_;  // while ~adapt is true
   std::string mode_ = "sync";                      // ~mode: sync | realtime
   ros::Publisher realtime_pub_, diagnostics_pub_;

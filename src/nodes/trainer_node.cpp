@@ -196,6 +196,10 @@ class TrainerNode {
     requirePositive("collect_timeout", collect_timeout, kMaxCollectTimeout, "5 s");
   }
 
+  static bool isJointModelData(const TransitionSet& data, const HandDescription& hand) {
+    return data.hand == "xhand" && data.state_dim == inhandLayout("xhand").hand_dim && data.action_dim == hand.action_dim;
+  }
+
   TransitionSet loadData(const std::vector<std::string>& bags, const std::string& topic, double timeout, bool recover) {
     TransitionSet data =
         !bags.empty() ? ros_bridge::readTransitionBags(bags, recover) : collect(topic, timeout > 0 ? timeout : 5.0);
@@ -207,6 +211,8 @@ class TrainerNode {
     } catch (const Error& e) {
       throw Error(where + " holds transitions for hand " + quotedValue(data.hand) + ", which cannot be checked: " + e.what());
     }
+    // the XHAND rotation's hand model (rotate_service.h) is over the 12 joint positions, not the fingertips
+    if (isJointModelData(data, hand)) return data;
     if (data.state_dim != hand.state_dim || data.action_dim != hand.action_dim) {
       throw Error(where + " names hand '" + hand.name + "' but its transitions have state dim " +
                   std::to_string(data.state_dim) + " and action dim " + std::to_string(data.action_dim) + "; hand '" +
@@ -245,7 +251,7 @@ class TrainerNode {
       if (learn::isFactorized(m) && req.hand_model.empty()) {
         throw Error("method " + req.method + " needs hand_model: the pretrained in-hand hand model file");
       }
-      if (!req.task.empty()) inhandTable().task(req.task);
+      if (!req.task.empty() && req.task.rfind("rotate_", 0) != 0) inhandTable().task(req.task);  // XHAND: rotate_<object>
     } else if (!req.method.empty() || !req.hand_model.empty() || !req.task.empty()) {
       throw Error("method, hand_model and task are for kind inhand only");
     }
@@ -262,11 +268,17 @@ class TrainerNode {
   void trainInHand(const modex::TrainModel::Request& req, modex::TrainModel::Response& res) {
     try {
       const learn::InHandMethod method = learn::parseInHandMethod(req.method);
-      const std::string task = req.task.empty() ? "reorient8" : req.task;
       TransitionSet data = !req.bags.empty() ? ros_bridge::readTransitionBags(req.bags, req.recover)
                                              : collect(req.topic, req.collect_timeout > 0 ? req.collect_timeout : 5.0);
       const std::string where = req.bags.empty() ? "topic " + req.topic : req.bags.size() == 1 ? "bag " + req.bags[0] : "the bags";
       learn::checkInHandData(data, where);  // reach transitions are refused here
+      // the data say which in-hand layout: the MyoHand's simulated tasks, or the XHAND's rotation (10 Hz)
+      const bool xhand = data.hand == "xhand";
+      const std::string task = !req.task.empty() ? req.task : xhand ? "rotate" : "reorient8";
+      if (xhand != (task.rfind("rotate", 0) == 0)) {
+        throw Error("task " + quotedValue(task) + " does not fit " + data.hand +
+                    " in-hand data (the XHAND's task is rotate_<object>, the MyoHand's target2, reorient8, reorient100)");
+      }
       learn::InHandTrainConfig cfg = learn::defaultInHandTrainConfig(method);
       cfg.epochs = req.epochs > 0 ? req.epochs : 30;
       if (req.learning_rate > 0) cfg.learning_rate = req.learning_rate;
@@ -293,7 +305,8 @@ class TrainerNode {
         }
         std::vector<int> hidden = learn::defaultInHandHidden(method, task);
         if (!req.hidden.empty()) hidden.assign(req.hidden.begin(), req.hidden.end());
-        learner = std::make_unique<learn::InHandLearner>(method, task, hidden, hand.get(), cfg);
+        learner = std::make_unique<learn::InHandLearner>(method, task, hidden, hand.get(), cfg, xhand ? 50 : 5,
+                                                         data.hand);
       }
       const learn::InHandTrainReport r =
           learner->train(data, false, [&](int epoch, int epochs, double loss, double elapsed) {
@@ -315,8 +328,10 @@ class TrainerNode {
       res.message = "wrote " + req.output + " (in-hand " + req.method + ", " + std::to_string(data.size()) +
                     " transitions, " + std::to_string(r.epochs) + " epochs" +
                     (continued ? ", continued from " + learner_path : "") +
-                    (r.stopped ? ", cancelled: the model as it stood after that epoch" : "") + ", held-out object error " +
-                    number(100 * r.validation_object_mae_m) + " cm)";
+                    (r.stopped ? ", cancelled: the model as it stood after that epoch" : "") +
+                    (xhand ? ", held-out one-step error: object u, v " + number(r.validation_object_mae_m) +
+                                 " of the image, yaw (cos, sin) " + number(r.validation_axis_mae) + ")"
+                           : ", held-out object error " + number(100 * r.validation_object_mae_m) + " cm)");
       ROS_INFO("trainer_node: %s", res.message.c_str());
     } catch (const std::exception& e) {
       res.message = e.what();
@@ -370,6 +385,7 @@ class TrainerNode {
       cfg.checkpoint_path = req.output + ".checkpoint";
       cfg.resume = !req.restart;
       nlohmann::json provenance = {{"bags", req.bags}, {"topic", req.bags.empty() ? req.topic : ""}};
+      if (data.hand == "xhand" && data.state_dim == inhandLayout("xhand").hand_dim) provenance["state"] = "joints";
       const learn::TrainResult r = learn::train(data, cfg, provenance, progressFor(req.output));
       const bool cancelled = cancel_.load();
       learn::ModelInfo info = r.info;

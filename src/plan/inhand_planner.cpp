@@ -15,18 +15,20 @@ InHandDynamics::InHandDynamics(std::shared_ptr<learn::LearnedInHandModel> model,
   auto& net = *model_->net;
   factorized_ = net.factorized;
   residual_ = net.residual;
+  state_dim_ = model_->info.state_dim;
+  hand_dim_ = model_->info.layout().hand_dim;
   mean_ = torch::tensor(model_->info.state_mean);
   std_ = torch::tensor(model_->info.state_std);
   const int64_t a = model_->info.action_dim;
   Workspace w;
   if (factorized_) {
     // the hand model's normaliser folded into its first and last layers
-    w.hand = DenseStack(net.hand, {learn::kInHandHandDim, a});
+    w.hand = DenseStack(net.hand, {hand_dim_, a});
     w.hand.foldInputAffine(0, net.to_hand_scale, net.to_hand_shift);
     w.hand.foldOutputAffine(net.from_hand_scale, net.from_hand_shift);
-    w.external = DenseStack(net.external, {learn::kInHandHandDim, kInHandStateDim - learn::kInHandHandDim});
+    w.external = DenseStack(net.external, {hand_dim_, state_dim_ - hand_dim_});
   } else {
-    w.external = DenseStack(net.external, {kInHandStateDim, a});
+    w.external = DenseStack(net.external, {state_dim_, a});
   }
   for (int t = 0; t < threads; ++t) {
     workspaces_.push_back({factorized_ ? w.hand.workspace() : DenseStack(), w.external.workspace(), torch::Tensor()});
@@ -41,10 +43,10 @@ double InHandDynamics::flopsPerStep() const {
 
 void InHandDynamics::rolloutPart(Workspace& w, const torch::Tensor& start_n, const torch::Tensor& actions,
                                  torch::Tensor traj) {
-  const int64_t n = actions.size(0), h = actions.size(1), hd = learn::kInHandHandDim;
-  if (!w.state_n.defined() || w.state_n.size(0) < n) w.state_n = torch::empty({n, kInHandStateDim});
+  const int64_t n = actions.size(0), h = actions.size(1), hd = hand_dim_;
+  if (!w.state_n.defined() || w.state_n.size(0) < n) w.state_n = torch::empty({n, state_dim_});
   const torch::Tensor state = w.state_n.narrow(0, 0, n);  // grown, never shrunk: no allocation per call
-  state.copy_(start_n.expand({n, kInHandStateDim}));
+  state.copy_(start_n.expand({n, state_dim_}));
   for (int64_t t = 0; t < h; ++t) {
     const torch::Tensor a = actions.select(1, t);
     const torch::Tensor* out;
@@ -68,7 +70,7 @@ void InHandDynamics::rolloutPart(Workspace& w, const torch::Tensor& start_n, con
 void InHandDynamics::rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* traj) {
   torch::NoGradGuard no_grad;
   const int64_t n = actions.size(0), h = actions.size(1);
-  if (!traj->defined() || traj->size(0) != n || traj->size(1) != h) *traj = torch::empty({n, h, kInHandStateDim});
+  if (!traj->defined() || traj->size(0) != n || traj->size(1) != h) *traj = torch::empty({n, h, state_dim_});
   const torch::Tensor start_n = (start.reshape({1, -1}) - mean_) / std_;
   torch::Tensor& out = *traj;
   pool_->run(n, [&](int part, int64_t lo, int64_t hi) {
@@ -95,6 +97,31 @@ torch::Tensor InHandCost::evaluate(const torch::Tensor& traj, const torch::Tenso
   const torch::Tensor cos = (axis * goal_axis_).sum(-1) / axis.norm(2, -1).clamp_min(1e-6);  // scaled axes too
   const torch::Tensor dropped = (dist > cfg_.drop_distance_m).to(torch::kFloat32);
   const torch::Tensor step = cfg_.position_weight * dist - cfg_.orientation_weight * cos + cfg_.drop_weight * dropped;
+  const torch::Tensor w = torch::pow(torch::full({h}, cfg_.gamma), torch::arange(h, torch::kFloat32));
+  return (step * w).sum(1);
+}
+
+RotationCost::RotationCost(double goal_yaw, double start_u, double start_v, RotationCostConfig config)
+    : cfg_(config) {
+  cfg_.validate();
+  if (!std::isfinite(goal_yaw) || !std::isfinite(start_u) || !std::isfinite(start_v)) {
+    throw Error("rotation cost: the goal yaw or the start position is not finite");
+  }
+  goal_cs_ = torch::tensor({static_cast<float>(std::cos(goal_yaw)), static_cast<float>(std::sin(goal_yaw))});
+  start_uv_ = torch::tensor({static_cast<float>(start_u), static_cast<float>(start_v)});
+}
+
+torch::Tensor RotationCost::evaluate(const torch::Tensor& traj, const torch::Tensor&) {
+  const InHandLayout& l = inhandLayout("xhand");
+  const int64_t h = traj.size(1);
+  const torch::Tensor uv = traj.slice(2, l.position_begin, l.position_begin + l.position_dim);
+  const torch::Tensor cs = traj.slice(2, l.orientation_begin, l.orientation_begin + l.orientation_dim);
+  // cos(yaw - goal) of the predicted (cos, sin), normalised: a model's output is not on the circle
+  const torch::Tensor cos = (cs * goal_cs_).sum(-1) / cs.norm(2, -1).clamp_min(1e-6);
+  const torch::Tensor dist = (uv - start_uv_).norm(2, -1);
+  const torch::Tensor out = (dist > cfg_.drop_distance).to(torch::kFloat32);
+  const torch::Tensor step =
+      cfg_.orientation_weight * (1 - cos) + cfg_.position_weight * dist + cfg_.drop_weight * out;
   const torch::Tensor w = torch::pow(torch::full({h}, cfg_.gamma), torch::arange(h, torch::kFloat32));
   return (step * w).sum(1);
 }
@@ -205,12 +232,21 @@ Eigen::VectorXd InHandMpc::act(const Eigen::VectorXd& state, const Eigen::Vector
   if (state.size() != kInHandStateDim) {
     throw Error("in-hand state has " + std::to_string(state.size()) + " values, expected 21");
   }
-  if (!state.allFinite() || !goal_position.allFinite() || !goal_axis.allFinite() || goal_axis.norm() < 1e-9) {
-    throw Error("in-hand planner: the state or the goal is not finite (or the goal axis is zero)");
+  if (!goal_position.allFinite() || !goal_axis.allFinite() || goal_axis.norm() < 1e-9) {
+    throw Error("in-hand planner: the goal is not finite (or the goal axis is zero)");
   }
-  const Eigen::VectorXf s = state.cast<float>();
-  const torch::Tensor start = torch::from_blob(const_cast<float*>(s.data()), {kInHandStateDim}).clone();
   InHandCost cost(goal_position, goal_axis, cost_cfg_);
+  return act(state, cost, result);
+}
+
+Eigen::VectorXd InHandMpc::act(const Eigen::VectorXd& state, Cost& cost, PlanResult* result) {
+  const int dim = dynamics_->stateDim();
+  if (state.size() != dim) {
+    throw Error("in-hand state has " + std::to_string(state.size()) + " values, expected " + std::to_string(dim));
+  }
+  if (!state.allFinite()) throw Error("in-hand planner: the state is not finite");
+  const Eigen::VectorXf s = state.cast<float>();
+  const torch::Tensor start = torch::from_blob(const_cast<float*>(s.data()), {dim}).clone();
   PlanResult r = cem_->plan(start, *dynamics_, cost, nullptr);
   cem_->shift();
   const torch::Tensor first = r.actions[0].to(torch::kFloat64).contiguous().clamp(-1.0, 1.0);

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "modex/core/dataset.h"
+#include "modex/core/inhand_layout.h"
 #include "modex/learn/internal_model.h"
 
 namespace modex::learn {
@@ -30,13 +31,13 @@ std::string inhandMethodName(InHandMethod m);
 inline bool isFactorized(InHandMethod m) { return m == InHandMethod::kOurs || m == InHandMethod::kOursEnd2End; }
 
 constexpr int kInHandModelFormatVersion = 1;
-constexpr int kInHandHandDim = 15;  // the fingertips: the hand model's state
+constexpr int kInHandHandDim = 15;  // the MyoHand's fingertips: its hand model's state (inhandLayout("myohand"))
 
 // What an in-hand model file says about itself.
 struct InHandModelInfo {
   InHandMethod method = InHandMethod::kOurs;
-  std::string task;          // target2 | reorient8 | reorient100
-  std::string hand = "myohand";
+  std::string task;          // target2 | reorient8 | reorient100 (MyoHand); rotate_<object> (XHAND)
+  std::string hand = "myohand";  // which in-hand state layout (inhand_layout.h) the model is over
   int state_dim = 21, action_dim = 39;
   int frames_per_step = 5;
   std::vector<int> hidden;   // the external MLP (factorized) or the monolithic one
@@ -49,6 +50,7 @@ struct InHandModelInfo {
   nlohmann::json hand_model;  // factorized: the info of the hand model it was built on (and its file)
   nlohmann::json training, provenance;
 
+  const InHandLayout& layout() const { return inhandLayout(hand); }
   nlohmann::json toJson() const;
   static InHandModelInfo fromJson(const nlohmann::json& j, const std::string& where);
 };
@@ -61,20 +63,24 @@ struct InHandNetImpl : torch::nn::Module {
   InHandNetImpl(const InHandModelInfo& info, const ModelInfo* hand_architecture);
   torch::Tensor forward(const torch::Tensor& state_n, const torch::Tensor& action);
   // The hand model's own normalisation, as affine maps from and to this model's:
-  // hand_n = state_n[:15] * to_hand_scale + to_hand_shift, and back.
+  // hand_n = state_n[:hand_dim] * to_hand_scale + to_hand_shift, and back.
   torch::Tensor handInput(const torch::Tensor& state_n) const;
   torch::Tensor handOutputToState(const torch::Tensor& hand_next_n) const;
 
   bool factorized = false, residual = false;
+  int hand_dim = 0;  // the hand part of the state (the layout's)
   Mlp hand{nullptr}, external{nullptr};  // monolithic: external alone, over [state_n, action]
   torch::Tensor to_hand_scale, to_hand_shift, from_hand_scale, from_hand_shift;
 };
 TORCH_MODULE(InHandNet);
 
-// The hand model a factorized model may be built on: a forward model of the
-// MyoHand (15 fingertips, 39 muscles) trained in the in-hand scene's palm-up pose
-// with the in-hand step length. Anything else: modex::Error naming the mismatch.
-void checkInHandHandModel(const InternalModel& hand_model, int frames_per_step, const std::string& where);
+// The hand model a factorized model may be built on: a forward model over the
+// layout's hand part. MyoHand: 15 fingertips, 39 muscles, trained in the in-hand
+// scene's palm-up pose with the in-hand step length. XHAND: 12 joint positions,
+// 12 joint targets, the sequential (10 Hz) step. Anything else: modex::Error
+// naming the mismatch.
+void checkInHandHandModel(const InternalModel& hand_model, int frames_per_step, const std::string& where,
+                          const std::string& hand = "myohand");
 
 struct InHandTrainConfig {
   int epochs = 30;           // per call (one iteration of the online loop)
@@ -99,8 +105,10 @@ std::vector<int> defaultInHandHidden(InHandMethod method, const std::string& tas
 struct InHandTrainReport {
   int epochs = 0;
   double train_loss = 0, validation_loss = 0;
-  double validation_object_mae_m = 0;  // one-step |object position error|, metres, mean over held-out pairs
-  double validation_axis_mae = 0;      // one-step |object axis error|, mean over held-out pairs
+  // (position and orientation in the layout's units: MyoHand metres and the unit axis,
+  // XHAND image fractions and (cos, sin) yaw)
+  double validation_object_mae_m = 0;  // one-step |object position error|, mean over held-out pairs
+  double validation_axis_mae = 0;      // one-step |object orientation error|, mean over held-out pairs
   // The same for "nothing moves" (next = current): what a model must beat to know anything.
   double static_object_mae_m = 0, static_axis_mae = 0;
   // Open loop over the planner's horizon (7 steps, on its own predictions), at its last step.
@@ -118,9 +126,12 @@ using InHandEpochCallback = std::function<bool(int epoch, int epochs, double tra
 // train() calls (warm start), and both are saved in checkpoints.
 class InHandLearner {
  public:
-  // A fresh model; `hand_model` is required for the factorized methods.
+  // A fresh model; `hand_model` is required for the factorized methods. `hand`
+  // picks the state layout (inhand_layout.h): myohand (the simulated tasks, 5
+  // frames a step) or xhand (the real-world rotation, 50 frames).
   InHandLearner(InHandMethod method, const std::string& task, const std::vector<int>& hidden,
-                const InternalModel* hand_model, const InHandTrainConfig& config, int frames_per_step = 5);
+                const InternalModel* hand_model, const InHandTrainConfig& config, int frames_per_step = 5,
+                const std::string& hand = "myohand");
   // Back from a checkpoint written by save(); modex::Error if it is not one.
   static InHandLearner restore(const std::string& checkpoint_path);
 
@@ -154,17 +165,18 @@ struct LearnedInHandModel {
   InHandNet net{nullptr};
   torch::Tensor normalise(const torch::Tensor& s) const;
   torch::Tensor denormalise(const torch::Tensor& s_n) const;
-  // states [N, 21], actions [N, 39] (metres, [-1, 1]) -> next states [N, 21]
+  // states [N, state_dim], actions [N, action_dim] ([-1, 1]) -> next states [N, state_dim]
   torch::Tensor predictNext(const torch::Tensor& states, const torch::Tensor& actions);
 };
 // Throws modex::Error naming the problem (missing, corrupt, not an in-hand model, another version).
 LearnedInHandModel loadLearnedInHandModel(const std::string& path);
 
-// Checks a transition set is in-hand data (21 + 39, MyoHand); modex::Error naming the mismatch.
-void checkInHandData(const TransitionSet& data, const std::string& what);
+// Checks a transition set is in-hand data of a hand with a layout (MyoHand 21 + 39,
+// XHAND 16 + 12) and, when `hand` is given, of that hand; modex::Error naming the mismatch.
+void checkInHandData(const TransitionSet& data, const std::string& what, const std::string& hand = "");
 
 // The discounted multi-step loss of a window batch through `net` (exposed for tests):
-// s0_n [B, 21], actions [B, H, 39], targets_n [B, H, 21].
+// s0_n [B, S], actions [B, H, A], targets_n [B, H, S].
 torch::Tensor inhandMultiStepLoss(InHandNet& net, const torch::Tensor& s0_n, const torch::Tensor& actions,
                                   const torch::Tensor& targets_n, double discount);
 

@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "modex/core/inhand.h"
+#include "modex/core/rotation_task.h"
 #include "modex/learn/inhand_model.h"
 #include "modex/plan/planner.h"
 
@@ -16,8 +17,9 @@ class InHandDynamics : public Dynamics {
  public:
   // threads > 1 splits the sample batch into that many parts, each rolled out on
   // its own thread with its own GEMM stream (set OpenBLAS to one thread then).
+  // Any hand's in-hand model (the state layout is the model's: MyoHand 21, XHAND 16).
   explicit InHandDynamics(std::shared_ptr<learn::LearnedInHandModel> model, int threads = 1);
-  int stateDim() const override { return kInHandStateDim; }
+  int stateDim() const override { return model_->info.state_dim; }
   int actionDim() const override { return model_->info.action_dim; }
   void rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* trajectory) override;
   double flopsPerStep() const;  // one sample, one step, both networks
@@ -32,6 +34,7 @@ class InHandDynamics : public Dynamics {
 
   std::shared_ptr<learn::LearnedInHandModel> model_;
   bool factorized_ = false, residual_ = false;  // as the net (learn::InHandNetImpl)
+  int state_dim_ = 0, hand_dim_ = 0;
   std::vector<Workspace> workspaces_;  // one per thread
   std::unique_ptr<PartPool> pool_;
   torch::Tensor mean_, std_;
@@ -76,6 +79,19 @@ class InHandCost : public Cost {
   InHandCostConfig cfg_;
 };
 
+// The XHAND rotation's cost (RotationCostConfig, rotation_task.h) over predicted
+// 16-d rotation states: turn the yaw to the goal, keep the object where it was
+// in the image (uv_0, the state planned from), never push it out.
+class RotationCost : public Cost {
+ public:
+  RotationCost(double goal_yaw, double start_u, double start_v, RotationCostConfig config = {});
+  torch::Tensor evaluate(const torch::Tensor& trajectory, const torch::Tensor& actions) override;
+
+ private:
+  torch::Tensor goal_cs_, start_uv_;
+  RotationCostConfig cfg_;
+};
+
 // The paper's in-hand planner: CEM, horizon 7, 1,000 samples, 20 elites, 3
 // iterations, beta 0.2, every step from mean 0 and variance 1 (the authors'),
 // no epsilon stop; the first action of the plan is executed.
@@ -91,6 +107,9 @@ class InHandMpc {
   // The action for the current state and goal; modex::Error for a wrong-sized or non-finite state.
   Eigen::VectorXd act(const Eigen::VectorXd& state, const Eigen::Vector3d& goal_position,
                       const Eigen::Vector3d& goal_axis, PlanResult* result = nullptr);
+  // Any cost over the dynamics' states (the XHAND's RotationCost); modex::Error for a
+  // wrong-sized or non-finite state.
+  Eigen::VectorXd act(const Eigen::VectorXd& state, Cost& cost, PlanResult* result = nullptr);
   void reseed(std::uint64_t seed);
   void resetEpisode() { cem_->resetMemory(); }
   // The learned model's dynamics; modex::Error for SIM+CEM's.

@@ -1,0 +1,104 @@
+<!-- The paper's real-world in-hand rotation on the XHAND (issue 15, docs/real_inhand.md):
+     the hand, a camera, the tag tracker, planner_node (~rotate) and trainer_node, and with
+     rehearse:=true the whole experiment (real_inhand_rehearsal_node: exploration, the hand
+     model, online learning of the object model, 10 evaluated targets).
+       roslaunch modex real_inhand.launch emulated:=true object:=cube rviz:=true
+           the rehearsal: sim_hand_node serves the scene in lockstep (episodes reset the
+           object), sim_camera_node renders it, the tracker sees only the images
+       roslaunch modex real_inhand.launch emulated:=true wire:=true rehearse:=false
+           the emulated XHAND behind the wire protocol and the bridge, at its own 10 Hz
+           (no resets: call ~rotate by hand)
+       roslaunch modex real_inhand.launch emulated:=false device:=/dev/ttyUSB0 image:=/camera/color/image_raw camera_info:=/camera/color/camera_info
+           the real hand and a RealSense (rehearse:=false: a person puts the object back)
+     Budgets (simulated hand time): explore_seconds (1200: the paper's 20 minutes),
+     online_seconds (1800: its 30 minutes), eval_targets (10). run_dir keeps the run; it
+     resumes where it stopped. -->
+<launch>
+  <arg name="object" default="cube"/>
+  <arg name="emulated" default="true"/>
+  <arg name="wire" default="false"/>
+  <arg name="rehearse" default="$(arg emulated)"/>
+  <arg name="rviz" default="false"/>
+  <arg name="device" default="/dev/ttyUSB0"/>
+  <arg name="image" default="/camera/image"/>
+  <arg name="camera_info" default="/camera/camera_info"/>
+  <arg name="run_dir" default="$(env HOME)/.ros/modex_real_inhand/$(arg object)"/>
+  <arg name="csv" default="$(arg run_dir)/real_inhand.csv"/>
+  <arg name="explore_seconds" default="1200"/>
+  <arg name="online_seconds" default="1800"/>
+  <arg name="eval_targets" default="10"/>
+  <arg name="iteration_rollouts" default="10"/>
+  <arg name="rollout_steps" default="50"/>
+  <arg name="hand_epochs" default="30"/>
+  <arg name="object_epochs" default="30"/>
+  <arg name="method" default="ours"/>
+  <arg name="samples" default="300"/>
+  <arg name="seed" default="0"/>
+  <arg name="noise_sigma" default="0"/>
+  <arg name="blur_sigma" default="0"/>
+  <arg name="rotate_model" default=""/>
+
+  <!-- the hand -->
+  <group ns="hand" if="$(arg emulated)">
+    <group unless="$(arg wire)">
+      <param name="robot_description" textfile="$(find modex)/models/xhand/xhand.urdf"/>
+      <node name="sim_hand" pkg="modex" type="sim_hand_node" output="screen" required="true">
+        <param name="scene" value="$(arg object)"/>
+        <param name="package_root" value="$(find modex)"/>
+        <param name="mode" value="lockstep"/>
+      </node>
+      <node name="robot_state_publisher" pkg="robot_state_publisher" type="robot_state_publisher"/>
+    </group>
+  </group>
+  <include if="$(eval arg('emulated') and arg('wire'))" file="$(find modex)/launch/xhand_emulated.launch">
+    <arg name="rviz" value="false"/>
+    <arg name="scene" value="$(arg object)"/>
+  </include>
+  <include unless="$(arg emulated)" file="$(find modex)/launch/xhand.launch">
+    <arg name="rviz" value="false"/>
+    <arg name="device" value="$(arg device)"/>
+  </include>
+
+  <!-- the camera: rendered from the scene when emulated, a real one's topics otherwise -->
+  <node if="$(arg emulated)" ns="camera" name="sim_camera" pkg="modex" type="sim_camera_node" output="screen" required="true">
+    <param name="scene" value="$(arg object)"/>
+    <param name="package_root" value="$(find modex)"/>
+    <param name="noise_sigma" value="$(arg noise_sigma)"/>
+    <param name="blur_sigma" value="$(arg blur_sigma)"/>
+    <remap from="joint_states" to="/hand/joint_states"/>
+    <remap from="object_truth" to="/hand/object_truth" unless="$(arg wire)"/>
+    <remap from="object_truth" to="/hand/xhand_emulator/object_truth" if="$(arg wire)"/>
+  </node>
+  <node name="tag_tracker" pkg="modex" type="tag_tracker_node" output="screen" required="true">
+    <param name="config" value="$(find modex)/config/tags/objects.yaml"/>
+    <remap from="image" to="$(arg image)"/>
+    <remap from="camera_info" to="$(arg camera_info)"/>
+  </node>
+
+  <!-- the internal model: planner and trainer -->
+  <node name="planner" pkg="modex" type="planner_node" output="screen" required="true">
+    <param name="setting" value="sequential"/>
+    <param name="rotate_object" value="$(arg object)"/>
+    <param name="rotate_samples" value="$(arg samples)"/>
+    <param name="rotate_model" value="$(arg rotate_model)"/>
+  </node>
+  <node name="trainer" pkg="modex" type="trainer_node" output="screen" required="true">
+    <param name="threads" value="1"/>
+  </node>
+
+  <node if="$(arg rehearse)" name="rehearsal" pkg="modex" type="real_inhand_rehearsal_node" output="screen" required="true">
+    <param name="object" value="$(arg object)"/>
+    <param name="run_dir" value="$(arg run_dir)"/>
+    <param name="csv" value="$(arg csv)"/>
+    <param name="explore_seconds" value="$(arg explore_seconds)"/>
+    <param name="online_seconds" value="$(arg online_seconds)"/>
+    <param name="eval_targets" value="$(arg eval_targets)"/>
+    <param name="iteration_rollouts" value="$(arg iteration_rollouts)"/>
+    <param name="rollout_steps" value="$(arg rollout_steps)"/>
+    <param name="hand_epochs" value="$(arg hand_epochs)"/>
+    <param name="object_epochs" value="$(arg object_epochs)"/>
+    <param name="method" value="$(arg method)"/>
+    <param name="seed" value="$(arg seed)"/>
+  </node>
+  <node if="$(arg rviz)" name="rviz" pkg="rviz" type="rviz" args="-d $(find modex)/config/rviz/hand.rviz"/>
+</launch>

@@ -1,0 +1,298 @@
+#include "rotate_service.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "modex/HandCommand.h"
+#include "modex/StepHand.h"
+#include "modex/Transition.h"
+#include "modex/core/error.h"
+#include "modex/core/input_checks.h"
+#include "modex/core/rotation_task.h"
+#include "modex/plan/parallel.h"
+
+namespace modex {
+
+namespace {
+Eigen::VectorXd jointsOf(const modex::HandState& h) {
+  if (h.joint_positions.size() != static_cast<size_t>(kRotationHandDim)) {
+    throw Error("the hand's state carries " + std::to_string(h.joint_positions.size()) +
+                " joint positions, the XHAND rotation needs 12 (is the hand an XHAND?)");
+  }
+  return Eigen::Map<const Eigen::VectorXd>(h.joint_positions.data(), kRotationHandDim);
+}
+double degrees(double rad) { return rad * 180.0 / M_PI; }
+}  // namespace
+
+RotateService::RotateService(ros::NodeHandle& pnh, ros::NodeHandle& hand_nh, std::atomic<bool>* stop,
+                             std::mutex* busy)
+    : pnh_(pnh), hand_nh_(hand_nh), stop_(stop), busy_(busy) {
+  const std::string object = pnh_.param<std::string>("rotate_object", "cube");
+  const std::string topic = pnh_.param<std::string>("rotate_object_topic", "/tag_tracker/" + object + "/state");
+  hand_sub_ = hand_nh_.subscribe("state", 10, &RotateService::onHand, this);
+  object_sub_ = pnh_.subscribe(topic, 10, &RotateService::onObject, this);
+  command_pub_ = hand_nh_.advertise<modex::HandCommand>("command", 10);
+  transitions_pub_ = pnh_.advertise<modex::Transition>("rotate_transitions", 500);
+  hand_transitions_pub_ = pnh_.advertise<modex::Transition>("rotate_hand_transitions", 500);
+  step_client_ = hand_nh_.serviceClient<modex::StepHand>("step");
+  server_ = pnh_.advertiseService("rotate", &RotateService::onRotate, this);
+}
+
+void RotateService::onHand(const modex::HandState::ConstPtr& msg) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  hand_ = *msg;
+  have_hand_ = true;
+}
+
+void RotateService::onObject(const modex::ObjectState::ConstPtr& msg) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  object_ = *msg;
+  have_object_ = true;
+}
+
+plan::InHandMpc& RotateService::mpc() {
+  const std::string path = pnh_.param<std::string>("rotate_model", "");
+  if (path.empty()) {
+    throw Error("no rotation model: set ~rotate_model to an XHAND in-hand model file (trainer_node kind inhand)");
+  }
+  if (path != model_path_ || !mpc_) {
+    mpc_.reset();
+    checkInputFile(path, "~rotate_model", static_cast<std::uintmax_t>(1) << 30);
+    auto model = std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(path));
+    if (model->info.hand != "xhand") {
+      throw Error("~rotate_model " + quotedValue(path) + " is a " + model->info.hand + " in-hand model (task " +
+                  model->info.task + "); the rotation needs one over the XHAND's joints and the tracker's object state");
+    }
+    for (const auto& p : model->net->parameters()) {
+      if (!torch::isfinite(p).all().item<bool>()) {
+        throw Error("~rotate_model " + quotedValue(path) + " has weights that are not finite (a diverged training)");
+      }
+    }
+    plan::PlannerConfig cfg = plan::inhandPlannerConfig();
+    // 10 Hz on one core (docs/real_inhand.md): fewer samples than the simulated tasks' 1,000
+    cfg.samples = pnh_.param("rotate_samples", 300);
+    cfg.horizon = pnh_.param("rotate_horizon", cfg.horizon);
+    cfg.iterations = pnh_.param("rotate_iterations", cfg.iterations);
+    if (cfg.samples < cfg.elites || cfg.samples > 1000000 || cfg.horizon < 1 || cfg.horizon > 1000 ||
+        cfg.iterations < 1 || cfg.iterations > 10000) {
+      throw Error("rotation planner parameters out of range: ~rotate_samples " + std::to_string(cfg.samples) +
+                  " (20..1000000), ~rotate_horizon " + std::to_string(cfg.horizon) + " (1..1000), ~rotate_iterations " +
+                  std::to_string(cfg.iterations) + " (1..10000)");
+    }
+    const int threads = plan::checkedThreads(pnh_.param("rotate_threads", 1), "~rotate_threads");
+    mpc_ = std::make_unique<plan::InHandMpc>(model, cfg, plan::InHandCostConfig{}, threads);
+    model_path_ = path;
+  }
+  return *mpc_;
+}
+
+RotateService::Seen RotateService::observe(const ros::Time& after, bool lockstep) {
+  const double max_age = pnh_.param("rotate_max_pose_age", 0.3);
+  const double camera_wait = pnh_.param("rotate_camera_wait", 1.0);
+  Seen s;
+  const ros::WallTime give_up = ros::WallTime::now() + ros::WallDuration(camera_wait);
+  for (;;) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      const bool hand_ok = lockstep ? !last_step_state_.header.stamp.isZero() || have_hand_ : have_hand_;
+      if (hand_ok) {
+        s.hand = lockstep && !last_step_state_.header.stamp.isZero() ? last_step_state_ : hand_;
+        const bool hand_new = after.isZero() || s.hand.header.stamp > after;
+        // lockstep: the tracker's state of an image taken at or after the hand's state
+        const bool object_new = have_object_ && (!lockstep || object_.header.stamp >= s.hand.header.stamp);
+        if (hand_new && object_new) {
+          s.object = object_;
+          break;
+        }
+      }
+    }
+    if (ros::WallTime::now() > give_up || !ros::ok()) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!have_hand_ && last_step_state_.header.stamp.isZero()) {
+        throw Error("no hand state on " + hand_sub_.getTopic() + " within " + number(camera_wait) + " s");
+      }
+      s.hand = lockstep && !last_step_state_.header.stamp.isZero() ? last_step_state_ : hand_;
+      s.object = object_;
+      s.fresh = false;
+      s.why = have_object_ ? "no tracker state for the image after the step on " + object_sub_.getTopic() +
+                                 " within " + number(camera_wait) + " s"
+                           : "no object state on " + object_sub_.getTopic() + " (is the tag tracker running?)";
+      return s;
+    }
+    ros::WallDuration(0.002).sleep();
+  }
+  const double age = lockstep ? (s.hand.header.stamp - s.object.header.stamp).toSec()
+                              : (ros::Time::now() - s.object.header.stamp).toSec();
+  if (!s.object.visible) {
+    s.why = "the tag is not visible";
+  } else if (age > max_age) {
+    s.why = "the object state is " + number(age) + " s old (over ~rotate_max_pose_age " + number(max_age) + " s)";
+  } else if (!std::isfinite(s.object.u) || !std::isfinite(s.object.v) || !std::isfinite(s.object.yaw)) {
+    s.why = "the object state is not finite";
+  } else {
+    s.fresh = true;
+  }
+  return s;
+}
+
+void RotateService::execute(const std::vector<double>& action, bool lockstep) {
+  for (double x : action) {
+    if (!std::isfinite(x)) throw Error("refusing to send a non-finite action");
+  }
+  if (lockstep) {
+    modex::StepHand s;
+    s.request.action = action;  // empty: the hand holds what it holds
+    s.request.steps = 1;
+    s.request.setting = "sequential";
+    if (!step_client_.call(s)) throw Error("the hand's step service failed");
+    if (!s.response.success) throw Error("the hand refused the step: " + s.response.message);
+    std::lock_guard<std::mutex> lock(mutex_);
+    last_step_state_ = s.response.state;
+    return;
+  }
+  if (action.empty()) return;  // holding: no new command
+  modex::HandCommand cmd;
+  cmd.header.stamp = ros::Time::now();
+  cmd.action = action;
+  command_pub_.publish(cmd);
+}
+
+bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Response& res) {
+  res.success = false;
+  const int max_held = pnh_.param("rotate_max_held", 20);
+  const double period = pnh_.param("rotate_period", 0.1);  // the XHAND's 10 Hz
+  // the whole request first: nothing moves for a bad one
+  try {
+    checkRotationTarget(req.rotation);
+    if (req.max_steps < 0 || req.max_steps > 100000) {
+      throw Error("max_steps is " + std::to_string(req.max_steps) + " (expected 0 for ~rotate_max_steps, or 1..100000)");
+    }
+    if (!std::isfinite(req.timeout) || req.timeout < 0 || req.timeout > 1e6) {
+      throw Error("timeout is " + number(req.timeout) + " s (expected 0 for none, or up to 1e6 s)");
+    }
+    if (max_held < 1 || !std::isfinite(period) || period <= 0 || period > 10) {
+      throw Error("~rotate_max_held must be >= 1 and ~rotate_period in (0, 10] s");
+    }
+  } catch (const std::exception& e) {
+    res.message = e.what();
+    return true;
+  }
+  std::unique_lock<std::mutex> busy(*busy_, std::try_to_lock);
+  if (!busy.owns_lock()) {
+    res.message = "busy: a reach, gesture, reorientation or rotation is running (call ~stop first)";
+    return true;
+  }
+  *stop_ = false;
+  try {
+    const bool lockstep = step_client_.exists();
+    plan::InHandMpc* planner = req.random_actions ? nullptr : &mpc();
+    if (planner) {
+      planner->reseed(req.seed);
+      planner->resetEpisode();
+    }
+    std::mt19937_64 rng(req.seed);
+    std::uniform_real_distribution<double> uniform(-1.0, 1.0);
+    // exploration: each episode's targets uniform within a scale drawn in [0.1, 1] about the
+    // rest pose (action 0): the full range for the hand model's coverage, gentle episodes
+    // that keep the object in the hand for the object model's
+    const double scale = std::uniform_real_distribution<double>(0.1, 1.0)(rng);
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      last_step_state_ = modex::HandState();
+    }
+    Seen seen = observe(ros::Time(0), lockstep);
+    if (!seen.fresh) throw Error("cannot start: " + seen.why + "; nothing moved");
+    jointsOf(seen.hand);
+    res.start_yaw = seen.object.yaw;
+    res.goal_yaw = std::remainder(seen.object.yaw + req.rotation, 2 * M_PI);
+    plan::RotationCost cost(res.goal_yaw, seen.object.u, seen.object.v);
+    const int max_steps = req.max_steps > 0 ? req.max_steps : pnh_.param("rotate_max_steps", 100);
+    const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(req.timeout > 0 ? req.timeout : 1e9);
+    ++episode_;  // the object pairs' episodes: one per call and one more after each gap
+    const int call = ++calls_;  // the hand transitions' episode: every executed step of the call
+    int held_run = 0, step = 0, pair = 0;
+    double last_yaw = seen.object.yaw;
+    std::string why = "max_steps reached";
+    ros::WallTime tick = ros::WallTime::now();
+    while (true) {
+      if (seen.fresh) last_yaw = seen.object.yaw;
+      const double error = angleDifference(last_yaw, res.goal_yaw);
+      if (!req.random_actions && seen.fresh && std::abs(error) <= kRotationSuccessRad) { why = "solved"; break; }
+      if (res.steps >= max_steps) break;
+      if (planner && held_run >= max_held) { why = "held " + std::to_string(held_run) + " steps in a row (" + seen.why + ")"; break; }
+      if (*stop_) { why = "stopped by ~stop"; break; }
+      if (ros::WallTime::now() > deadline) { why = "timeout"; break; }
+      if (!ros::ok()) { why = "shutting down"; break; }
+      std::vector<double> action;
+      Eigen::VectorXd state;
+      if (seen.fresh) state = rotationState(jointsOf(seen.hand), seen.object.u, seen.object.v, seen.object.yaw);
+      if (!planner) {  // exploration acts whatever the tracker sees: the hand model needs every step
+        Eigen::VectorXd a(kRotationHandDim);
+        for (int k = 0; k < a.size(); ++k) a[k] = scale * uniform(rng);
+        action.assign(a.data(), a.data() + a.size());
+      } else if (seen.fresh) {
+        plan::PlanResult p;
+        const Eigen::VectorXd a = planner->act(state, cost, &p);
+        res.step_ms.push_back(p.compute_ms);
+        action.assign(a.data(), a.data() + a.size());
+        held_run = 0;
+      } else {
+        ++held_run;
+        ++res.held_steps;
+        ++step;  // no transition for a held step: the hand's next one is not consecutive with the last
+        ROS_WARN_THROTTLE(1.0, "planner_node: rotate holding: %s", seen.why.c_str());
+      }
+      const ros::Time before = seen.hand.header.stamp;
+      execute(action, lockstep);
+      if (!lockstep) {  // the hand's own clock: the next control period
+        tick += ros::WallDuration(period);
+        const ros::WallTime now = ros::WallTime::now();
+        if (tick > now) (tick - now).sleep(); else tick = now;
+      }
+      const Seen next = observe(before, lockstep);
+      ++res.steps;
+      if (!action.empty()) {
+        modex::Transition t;
+        t.header.stamp = next.hand.header.stamp;
+        t.hand = "xhand";
+        t.setting = "sequential";
+        t.episode = call;
+        t.step = step++;
+        const Eigen::VectorXd j0 = jointsOf(seen.hand), j1 = jointsOf(next.hand);
+        t.state.assign(j0.data(), j0.data() + j0.size());
+        t.action.assign(action.begin(), action.end());
+        t.next_state.assign(j1.data(), j1.data() + j1.size());
+        hand_transitions_pub_.publish(t);
+        ++res.hand_transitions;
+        if (seen.fresh && next.fresh) {
+          const Eigen::VectorXd s1 = rotationState(j1, next.object.u, next.object.v, next.object.yaw);
+          t.episode = episode_;
+          t.step = pair++;
+          t.state.assign(state.data(), state.data() + state.size());
+          t.next_state.assign(s1.data(), s1.data() + s1.size());
+          transitions_pub_.publish(t);
+          ++res.transitions;
+        } else if (pair > 0) {
+          pair = 0;  // a gap: the next seen pair starts a new run of steps
+          ++episode_;
+        }
+      }
+      seen = next;
+    }
+    if (seen.fresh) last_yaw = seen.object.yaw;
+    res.success = true;
+    res.final_yaw = last_yaw;
+    res.final_error = angleDifference(last_yaw, res.goal_yaw);
+    res.solved = std::abs(res.final_error) <= kRotationSuccessRad;
+    res.message = why + " after " + std::to_string(res.steps) + " steps (" + std::to_string(res.held_steps) +
+                  " held): yaw " + number(degrees(res.start_yaw)) + " -> " + number(degrees(last_yaw)) +
+                  " degrees, goal " + number(degrees(res.goal_yaw)) + ", error " + number(degrees(res.final_error));
+    ROS_INFO("planner_node: rotate %s", res.message.c_str());
+  } catch (const std::exception& e) {
+    res.message = e.what();
+    ROS_WARN("planner_node: rotate failed: %s", e.what());
+  }
+  return true;
+}
+
+}  // namespace modex
