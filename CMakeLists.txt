@@ -270,6 +270,12 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_inhand_sim_node modex_ros ${GTEST_LIBRARIES})
   add_dependencies(test_inhand_sim_node sim_hand_node)
   target_compile_definitions(test_inhand_sim_node PRIVATE SIM_HAND_NODE="$<TARGET_FILE:sim_hand_node>")
+  # the XHAND rotation through ROS (issue 15): ~rotate, and the rehearsal driver with tiny budgets
+  add_rostest_gtest(test_real_inhand test/real_inhand_rotate.test test/test_real_inhand.cpp)
+  target_link_libraries(test_real_inhand modex_ros ${GTEST_LIBRARIES})
+  add_dependencies(test_real_inhand sim_hand_node sim_camera_node tag_tracker_node planner_node trainer_node
+    real_inhand_rehearsal_node)
+  add_rostest(test/real_inhand_rehearsal.test DEPENDENCIES test_real_inhand)
   add_rostest_gtest(test_inhand_reorient test/inhand_reorient.test test/test_inhand_reorient.cpp)
   target_link_libraries(test_inhand_reorient modex_ros modex_plan ${GTEST_LIBRARIES})
   add_dependencies(test_inhand_reorient sim_hand_node planner_node trainer_node)

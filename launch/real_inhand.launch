@@ -29,6 +29,7 @@
   <arg name="eval_targets" default="10"/>
   <arg name="iteration_rollouts" default="10"/>
   <arg name="rollout_steps" default="50"/>
+  <arg name="episode_steps" default="50"/>
   <arg name="hand_epochs" default="30"/>
   <arg name="object_epochs" default="30"/>
   <arg name="method" default="ours"/>
@@ -47,7 +48,10 @@
         <param name="package_root" value="$(find modex)"/>
         <param name="mode" value="lockstep"/>
       </node>
-      <node name="robot_state_publisher" pkg="robot_state_publisher" type="robot_state_publisher"/>
+      <!-- lockstep stamps are the scene's time, not the wall's: no "old JointState" warnings -->
+      <node name="robot_state_publisher" pkg="robot_state_publisher" type="robot_state_publisher">
+        <param name="ignore_timestamp" value="true"/>
+      </node>
     </group>
   </group>
   <include if="$(eval arg('emulated') and arg('wire'))" file="$(find modex)/launch/xhand_emulated.launch">
@@ -95,6 +99,7 @@
     <param name="eval_targets" value="$(arg eval_targets)"/>
     <param name="iteration_rollouts" value="$(arg iteration_rollouts)"/>
     <param name="rollout_steps" value="$(arg rollout_steps)"/>
+    <param name="episode_steps" value="$(arg episode_steps)"/>
     <param name="hand_epochs" value="$(arg hand_epochs)"/>
     <param name="object_epochs" value="$(arg object_epochs)"/>
     <param name="method" value="$(arg method)"/>

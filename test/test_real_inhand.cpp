@@ -1,0 +1,313 @@
+// The XHAND in-hand rotation through ROS, as real_inhand.launch runs it: the
+// scene in lockstep (sim_hand_node), the simulated camera, the tag tracker,
+// planner_node's ~rotate and trainer_node. Two launches share this binary:
+//   real_inhand_rotate.test     (RotateThroughRos.*) requests, exploration data, models
+//                               trained from its bags, and holding on a lost tag
+//   real_inhand_rehearsal.test  (Rehearsal.*) the rehearsal driver with tiny budgets:
+//                               every phase through every node, its CSV rows
+#include <geometry_msgs/Pose.h>
+#include <gtest/gtest.h>
+#include <ros/ros.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include "modex/HandState.h"
+#include "modex/ObjectState.h"
+#include "modex/ResetHand.h"
+#include "modex/Rotate.h"
+#include "modex/StepHand.h"
+#include "modex/TrainModel.h"
+#include "modex/Transition.h"
+#include "modex/core/dataset.h"
+#include "modex/ros/transition_bag.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Seen {
+  std::mutex m;
+  std::vector<modex::Transition> pairs, hand_pairs;
+  std::vector<modex::HandState> states;
+  modex::ObjectState object;
+  int objects = 0;
+};
+Seen seen;
+
+bool waitFor(const std::function<bool()>& done, double seconds) {
+  const ros::WallTime end = ros::WallTime::now() + ros::WallDuration(seconds);
+  while (ros::ok() && ros::WallTime::now() < end) {
+    {
+      std::lock_guard<std::mutex> l(seen.m);
+      if (done()) return true;
+    }
+    ros::WallDuration(0.01).sleep();
+  }
+  return false;
+}
+
+class RotateThroughRos : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    nh_ = new ros::NodeHandle;
+    subs_.push_back(nh_->subscribe<modex::Transition>("/planner/rotate_transitions", 1000,
+        boost::function<void(const modex::Transition::ConstPtr&)>([](const auto& m) {
+          std::lock_guard<std::mutex> l(seen.m);
+          seen.pairs.push_back(*m);
+        })));
+    subs_.push_back(nh_->subscribe<modex::Transition>("/planner/rotate_hand_transitions", 1000,
+        boost::function<void(const modex::Transition::ConstPtr&)>([](const auto& m) {
+          std::lock_guard<std::mutex> l(seen.m);
+          seen.hand_pairs.push_back(*m);
+        })));
+    subs_.push_back(nh_->subscribe<modex::HandState>("/hand/state", 100,
+        boost::function<void(const modex::HandState::ConstPtr&)>([](const auto& m) {
+          std::lock_guard<std::mutex> l(seen.m);
+          seen.states.push_back(*m);
+        })));
+    subs_.push_back(nh_->subscribe<modex::ObjectState>("/tag_tracker/cube/state", 10,
+        boost::function<void(const modex::ObjectState::ConstPtr&)>([](const auto& m) {
+          std::lock_guard<std::mutex> l(seen.m);
+          seen.object = *m;
+          ++seen.objects;
+        })));
+    spinner_ = new ros::AsyncSpinner(2);
+    spinner_->start();
+    ASSERT_TRUE(ros::service::waitForService("/planner/rotate", ros::Duration(60)));
+    ASSERT_TRUE(ros::service::waitForService("/trainer/train", ros::Duration(60)));
+    ASSERT_TRUE(ros::service::waitForService("/hand/reset", ros::Duration(60)));
+  }
+
+  static modex::Rotate::Response rotate(double rotation, int steps, bool random, std::uint64_t seed = 0) {
+    modex::Rotate r;
+    r.request.rotation = rotation;
+    r.request.max_steps = steps;
+    r.request.random_actions = random;
+    r.request.seed = seed;
+    EXPECT_TRUE(ros::service::call("/planner/rotate", r));
+    return r.response;
+  }
+
+  static void reset(std::uint64_t seed) {
+    modex::ResetHand r;
+    r.request.seed = seed;
+    ASSERT_TRUE(ros::service::call("/hand/reset", r));
+    ASSERT_TRUE(r.response.success) << r.response.message;
+    ros::WallDuration(0.3).sleep();  // the camera's frame of the reset scene
+  }
+
+  static void clear() {
+    std::lock_guard<std::mutex> l(seen.m);
+    seen.pairs.clear();
+    seen.hand_pairs.clear();
+    seen.states.clear();
+  }
+
+  static ros::NodeHandle* nh_;
+  static ros::AsyncSpinner* spinner_;
+  static std::vector<ros::Subscriber> subs_;
+  static std::string dir_;
+};
+ros::NodeHandle* RotateThroughRos::nh_ = nullptr;
+ros::AsyncSpinner* RotateThroughRos::spinner_ = nullptr;
+std::vector<ros::Subscriber> RotateThroughRos::subs_;
+std::string RotateThroughRos::dir_;
+
+TEST_F(RotateThroughRos, BadRequestsAndAMissingModelAreRefusedAndNothingMoves) {
+  reset(1);
+  clear();
+  struct Case { double rotation; int steps; const char* words; };
+  const Case cases[] = {{std::nan(""), 5, "rotation target"}, {INFINITY, 5, "rotation target"},
+                        {-0.1, 5, "[0, 180)"}, {M_PI, 5, "[0, 180)"}, {7.0, 5, "rotation target"},
+                        {0.5, -1, "max_steps"}, {0.5, 200000, "max_steps"}};
+  for (const Case& c : cases) {
+    const auto r = rotate(c.rotation, c.steps, false);
+    EXPECT_FALSE(r.success) << c.rotation;
+    EXPECT_NE(r.message.find(c.words), std::string::npos) << r.message;
+    EXPECT_EQ(r.steps, 0);
+  }
+  modex::Rotate t;
+  t.request.rotation = 0.5;
+  t.request.timeout = std::nan("");
+  ASSERT_TRUE(ros::service::call("/planner/rotate", t));
+  EXPECT_FALSE(t.response.success);
+  EXPECT_NE(t.response.message.find("timeout"), std::string::npos) << t.response.message;
+  // planning needs a model: none set yet
+  ros::param::set("/planner/rotate_model", std::string());
+  const auto none = rotate(0.5, 5, false);
+  EXPECT_FALSE(none.success);
+  EXPECT_NE(none.message.find("no rotation model"), std::string::npos) << none.message;
+  ros::param::set("/planner/rotate_model", std::string("/nonexistent/model.modex"));
+  const auto missing = rotate(0.5, 5, false);
+  EXPECT_FALSE(missing.success);
+  EXPECT_NE(missing.message.find("/nonexistent/model.modex"), std::string::npos) << missing.message;
+  ros::param::set("/planner/rotate_model", std::string());
+  ros::WallDuration(0.3).sleep();
+  std::lock_guard<std::mutex> l(seen.m);
+  EXPECT_TRUE(seen.states.empty()) << "the hand stepped for a refused request";
+  EXPECT_TRUE(seen.hand_pairs.empty());
+}
+
+// Exploration publishes every executed step's joints and the pairs seen at both ends;
+// trainer_node learns the hand model and the object model from their bags; then MPC
+// runs on them, and a tag lost in the middle makes it hold: no command, no transition.
+TEST_F(RotateThroughRos, ExplorationDataTrainTheModelsAndALostTagMakesThePlannerHold) {
+  dir_ = (fs::temp_directory_path() / ("modex_real_inhand_test_" + std::to_string(::getpid()))).string();
+  fs::create_directories(dir_);
+  modex::TransitionSet pairs, hand;
+  for (int e = 0; e < 6; ++e) {
+    reset(e);
+    clear();
+    const auto r = rotate(0, 40, true, e);
+    ASSERT_TRUE(r.success) << r.message;
+    EXPECT_EQ(r.steps, 40);
+    EXPECT_EQ(r.hand_transitions, 40);  // exploration never holds
+    EXPECT_GT(r.transitions, 0);
+    ASSERT_TRUE(waitFor([&] {
+      return static_cast<int>(seen.pairs.size()) == r.transitions && static_cast<int>(seen.hand_pairs.size()) == 40;
+    }, 5.0)) << "published " << r.transitions << " pairs, 40 hand transitions";
+    std::lock_guard<std::mutex> l(seen.m);
+    for (const auto& m : seen.pairs) {
+      ASSERT_EQ(m.hand, "xhand");
+      ASSERT_EQ(m.state.size(), 16u);
+      ASSERT_EQ(m.action.size(), 12u);
+      EXPECT_NEAR(m.state[14] * m.state[14] + m.state[15] * m.state[15], 1.0, 1e-5);  // cos, sin of the yaw
+      for (double a : m.action) EXPECT_LE(std::abs(a), 1.0);
+      modex::ros_bridge::appendMessage(m, &pairs, "pairs");
+    }
+    for (const auto& m : seen.hand_pairs) {
+      ASSERT_EQ(m.state.size(), 12u);
+      modex::ros_bridge::appendMessage(m, &hand, "hand");
+    }
+  }
+  const std::string pair_bag = dir_ + "/pairs.bag", hand_bag = dir_ + "/hand.bag";
+  modex::ros_bridge::writeTransitionBag(pair_bag, pairs);
+  modex::ros_bridge::writeTransitionBag(hand_bag, hand);
+
+  modex::TrainModel h;
+  h.request.kind = "forward";
+  h.request.bags = {hand_bag};
+  h.request.output = dir_ + "/hand_model.modex";
+  h.request.epochs = 3;
+  ASSERT_TRUE(ros::service::call("/trainer/train", h));
+  ASSERT_TRUE(h.response.success) << h.response.message;
+  // the 16-d pairs are no hand model's data, the 12-d joints no object model's
+  modex::TrainModel wrong = h;
+  wrong.request.bags = {pair_bag};
+  wrong.request.output = dir_ + "/wrong.modex";
+  ASSERT_TRUE(ros::service::call("/trainer/train", wrong));
+  EXPECT_FALSE(wrong.response.success);
+  modex::TrainModel o;
+  o.request.kind = "inhand";
+  o.request.method = "ours";
+  o.request.hand_model = h.response.success ? h.request.output : "";
+  o.request.task = "rotate_cube";
+  o.request.bags = {hand_bag};
+  o.request.output = dir_ + "/object_model.modex";
+  o.request.epochs = 3;
+  ASSERT_TRUE(ros::service::call("/trainer/train", o));
+  EXPECT_FALSE(o.response.success);
+  EXPECT_NE(o.response.message.find("not in-hand data"), std::string::npos) << o.response.message;
+  o.request.task = "reorient8";  // a MyoHand task for XHAND data
+  o.request.bags = {pair_bag};
+  ASSERT_TRUE(ros::service::call("/trainer/train", o));
+  EXPECT_FALSE(o.response.success);
+  o.request.task = "rotate_cube";
+  ASSERT_TRUE(ros::service::call("/trainer/train", o));
+  ASSERT_TRUE(o.response.success) << o.response.message;
+
+  ros::param::set("/planner/rotate_model", o.request.output);
+  reset(10);
+  clear();
+  const auto planned = rotate(0.6, 8, false, 3);
+  ASSERT_TRUE(planned.success) << planned.message;
+  EXPECT_EQ(planned.steps, 8);
+  EXPECT_EQ(planned.held_steps, 0);
+  EXPECT_EQ(planned.step_ms.size(), 8u);
+  EXPECT_NEAR(planned.goal_yaw, std::remainder(planned.start_yaw + 0.6, 2 * M_PI), 1e-9);
+
+  // the tag lost mid-run: the cube put far out of the camera's view after a few steps
+  reset(11);
+  clear();
+  ros::Publisher move = nh_->advertise<geometry_msgs::Pose>("/hand/set_object_pose", 1, true);
+  std::atomic<bool> moved{false};
+  std::thread mover([&] {
+    if (!waitFor([&] { return seen.pairs.size() >= 3; }, 60.0)) return;
+    geometry_msgs::Pose p;
+    p.position.x = 1.0;
+    p.position.y = 1.0;
+    p.position.z = 0.0;
+    p.orientation.w = 1.0;
+    move.publish(p);
+    moved = true;
+  });
+  const auto lost = rotate(0.6, 200, false, 4);
+  mover.join();
+  ASSERT_TRUE(moved.load());
+  ASSERT_TRUE(lost.success) << lost.message;
+  EXPECT_EQ(lost.held_steps, 20) << lost.message;  // ~rotate_max_held in a row, then it stops
+  EXPECT_NE(lost.message.find("not visible"), std::string::npos) << lost.message;
+  EXPECT_LT(lost.steps, 200);
+  ros::WallDuration(0.3).sleep();
+  std::lock_guard<std::mutex> l(seen.m);
+  EXPECT_EQ(static_cast<int>(seen.hand_pairs.size()), lost.steps - lost.held_steps);  // no command while holding
+  EXPECT_EQ(static_cast<int>(seen.pairs.size()), lost.transitions);
+  ASSERT_GE(seen.states.size(), 21u);
+  // the last 20 states (the held steps) all carry the action held before the tag was lost
+  const auto& held = seen.states[seen.states.size() - 21].action;
+  for (size_t k = seen.states.size() - 20; k < seen.states.size(); ++k) EXPECT_EQ(seen.states[k].action, held);
+}
+
+// The rehearsal driver (launched by real_inhand_rehearsal.test with tiny budgets) ends
+// after its evaluation: its CSV rows by the tracker and by ground truth agree.
+TEST(Rehearsal, EveryPhaseRunsThroughTheNodesAndTheTrackerAgreesWithGroundTruth) {
+  ros::NodeHandle pnh("~");
+  const std::string run_dir = pnh.param<std::string>("run_dir", "");
+  const int targets = pnh.param("eval_targets", 2);
+  ASSERT_FALSE(run_dir.empty());
+  const std::string csv = run_dir + "/real_inhand.csv";
+  std::vector<std::string> rows;
+  const ros::WallTime end = ros::WallTime::now() + ros::WallDuration(400);
+  while (ros::ok() && ros::WallTime::now() < end) {
+    rows.clear();
+    std::ifstream in(csv);
+    for (std::string line; std::getline(in, line);) rows.push_back(line);
+    if (static_cast<int>(rows.size()) >= targets + 1) break;
+    ros::WallDuration(0.5).sleep();
+  }
+  ASSERT_EQ(static_cast<int>(rows.size()), targets + 1) << csv;
+  EXPECT_EQ(rows[0].rfind("object,method,trial,target_deg,tracker_rotation_deg,truth_rotation_deg", 0), 0u);
+  for (int k = 1; k <= targets; ++k) {
+    std::vector<std::string> f;
+    std::stringstream ss(rows[k]);
+    for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+    ASSERT_EQ(f.size(), 18u) << rows[k];
+    EXPECT_EQ(f[0], "cube");
+    const double target = std::stod(f[3]), tracked = std::stod(f[4]), truth = std::stod(f[5]);
+    EXPECT_GE(target, 0);
+    EXPECT_LE(target, 90);
+    EXPECT_LT(std::abs(tracked - truth), 1.0) << rows[k];  // the tracker sees what happened
+    EXPECT_EQ(f[8], f[9]) << "success by the tracker and by ground truth disagree: " << rows[k];
+    EXPECT_GT(std::stoi(f[10]), 0);
+  }
+  for (const char* f : {"hand_model.modex", "object_model.modex", "object_model.modex.learner", "progress.json",
+                        "explore_0000.bag", "explore_hand_0000.bag", "online_0000.bag"}) {
+    EXPECT_TRUE(fs::exists(run_dir + "/" + f)) << f;
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  testing::InitGoogleTest(&argc, argv);
+  ros::init(argc, argv, "test_real_inhand");
+  return RUN_ALL_TESTS();
+}
