@@ -38,6 +38,7 @@
   <arg name="noise_sigma" default="0"/>
   <arg name="blur_sigma" default="0"/>
   <arg name="rotate_model" default=""/>
+  <arg name="link" default="/tmp/modex_xhand_emulated"/>  <!-- wire:=true: the emulator's pseudo-terminal -->
 
   <!-- the hand -->
   <group ns="hand" if="$(arg emulated)">
@@ -57,6 +58,7 @@
   <include if="$(eval arg('emulated') and arg('wire'))" file="$(find modex)/launch/xhand_emulated.launch">
     <arg name="rviz" value="false"/>
     <arg name="scene" value="$(arg object)"/>
+    <arg name="link" value="$(arg link)"/>
   </include>
   <include unless="$(arg emulated)" file="$(find modex)/launch/xhand.launch">
     <arg name="rviz" value="false"/>

@@ -125,6 +125,11 @@ class Rehearsal {
   }
 
  private:
+  // explore_0003 -> explore_hand_0003.bag
+  static std::string handBagName(const std::string& name) {
+    return name.substr(0, name.find('_')) + "_hand_" + name.substr(name.find('_') + 1) + ".bag";
+  }
+
   static std::string pad(int k) {
     char b[16];
     std::snprintf(b, sizeof b, "%04d", k);
@@ -182,8 +187,18 @@ class Rehearsal {
     rot.request.max_steps = steps;
     rot.request.random_actions = random;
     rot.request.seed = seed;
-    if (!rotate_.call(rot)) throw Error("the planner's rotate service failed");
-    if (!rot.response.success) throw Error("the planner refused the rotation: " + rot.response.message);
+    const bool called = rotate_.call(rot);
+    if (!called || !rot.response.success) {
+      // the rollout stopped (the hand faulted, the tag never came, ...): keep what it gathered
+      ros::WallDuration(0.5).sleep();
+      if (!name.empty()) {  // under a name of its own: a resumed run repeats the episode
+        std::lock_guard<std::mutex> lock(mutex_);
+        write(pairs_, name + "_partial.bag");
+        if (random) write(hand_pairs_, handBagName(name + "_partial"));
+      }
+      throw Error(!called ? "the planner's rotate service failed (data so far kept in " + run_dir_ + ")"
+                          : "the rotation stopped: " + rot.response.message + " (data so far kept in " + run_dir_ + ")");
+    }
     // every published transition, before they are written
     const ros::WallTime give_up = ros::WallTime::now() + ros::WallDuration(5.0);
     for (;;) {
@@ -200,7 +215,7 @@ class Rehearsal {
     if (!name.empty()) {
       std::lock_guard<std::mutex> lock(mutex_);
       write(pairs_, name + ".bag");
-      if (random) write(hand_pairs_, name.substr(0, name.find('_')) + "_hand_" + name.substr(name.find('_') + 1) + ".bag");
+      if (random) write(hand_pairs_, handBagName(name));
     }
     return rot.response;
   }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 
 #include "modex/HandCommand.h"
 #include "modex/StepHand.h"
@@ -42,12 +43,17 @@ void RotateService::onHand(const modex::HandState::ConstPtr& msg) {
   std::lock_guard<std::mutex> lock(mutex_);
   hand_ = *msg;
   have_hand_ = true;
+  if (!command_sent_.isZero() && msg->header.stamp > command_sent_ && state_latency_) {
+    state_latency_->push_back(1e3 * (ros::Time::now() - command_sent_).toSec());
+    command_sent_ = ros::Time();
+  }
 }
 
 void RotateService::onObject(const modex::ObjectState::ConstPtr& msg) {
   std::lock_guard<std::mutex> lock(mutex_);
   object_ = *msg;
   have_object_ = true;
+  object_arrival_ = ros::WallTime::now();
 }
 
 plan::InHandMpc& RotateService::mpc() {
@@ -114,9 +120,15 @@ RotateService::Seen RotateService::observe(const ros::Time& after, bool lockstep
       s.hand = lockstep && !last_step_state_.header.stamp.isZero() ? last_step_state_ : hand_;
       s.object = object_;
       s.fresh = false;
-      s.why = have_object_ ? "no tracker state for the image after the step on " + object_sub_.getTopic() +
-                                 " within " + number(camera_wait) + " s"
-                           : "no object state on " + object_sub_.getTopic() + " (is the tag tracker running?)";
+      if (!after.isZero() && !(s.hand.header.stamp > after)) {
+        s.why = "no new hand state on " + hand_sub_.getTopic() + " within " + number(camera_wait) +
+                " s (the hand stopped answering: a fault, an e-stop, a cable?)";
+      } else if (!have_object_) {
+        s.why = "no object state on " + object_sub_.getTopic() + " (is the tag tracker running?)";
+      } else {
+        s.why = "no tracker state for the image after the step on " + object_sub_.getTopic() + " within " +
+                number(camera_wait) + " s";
+      }
       return s;
     }
     ros::WallDuration(0.002).sleep();
@@ -154,6 +166,10 @@ void RotateService::execute(const std::vector<double>& action, bool lockstep) {
   modex::HandCommand cmd;
   cmd.header.stamp = ros::Time::now();
   cmd.action = action;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    command_sent_ = cmd.header.stamp;
+  }
   command_pub_.publish(cmd);
 }
 
@@ -213,7 +229,17 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
     int held_run = 0, step = 0, pair = 0;
     double last_yaw = seen.object.yaw;
     std::string why = "max_steps reached";
-    ros::WallTime tick = ros::WallTime::now();
+    ros::WallTime tick = ros::WallTime::now(), last_command;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      state_latency_ = &res.state_latency_ms;
+      command_sent_ = ros::Time();
+    }
+    // the latency sink is this call's response: never written after the call returns
+    const std::shared_ptr<void> detach(nullptr, [this](void*) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      state_latency_ = nullptr;
+    });
     while (true) {
       if (seen.fresh) last_yaw = seen.object.yaw;
       const double error = angleDifference(last_yaw, res.goal_yaw);
@@ -231,9 +257,18 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
         for (int k = 0; k < a.size(); ++k) a[k] = scale * uniform(rng);
         action.assign(a.data(), a.data() + a.size());
       } else if (seen.fresh) {
+        if (!lockstep) {
+          std::lock_guard<std::mutex> lock(mutex_);
+          res.pose_latency_ms.push_back(1e3 * (object_arrival_.toSec() - seen.object.header.stamp.toSec()));
+        }
         plan::PlanResult p;
         const Eigen::VectorXd a = planner->act(state, cost, &p);
         res.step_ms.push_back(p.compute_ms);
+        if (!lockstep) {
+          const ros::WallTime now = ros::WallTime::now();
+          if (!last_command.isZero()) res.cycle_ms.push_back(1e3 * (now - last_command).toSec());
+          last_command = now;
+        }
         action.assign(a.data(), a.data() + a.size());
         held_run = 0;
       } else {

@@ -57,7 +57,9 @@ class RotateService {
   modex::HandState hand_;
   modex::ObjectState object_;
   bool have_hand_ = false, have_object_ = false;
-  ros::Time object_arrival_;
+  ros::WallTime object_arrival_;            // when the latest object state came (latency budget)
+  ros::Time command_sent_;                  // realtime: the last command, until a hand state after it came
+  std::vector<double>* state_latency_ = nullptr;  // where that latency goes (the running call's response)
   ros::Subscriber hand_sub_, object_sub_;
   ros::Publisher command_pub_, transitions_pub_, hand_transitions_pub_;
   ros::ServiceClient step_client_;
