@@ -274,6 +274,8 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_inhand_sim_node modex_ros ${GTEST_LIBRARIES})
   add_dependencies(test_inhand_sim_node sim_hand_node)
   target_compile_definitions(test_inhand_sim_node PRIVATE SIM_HAND_NODE="$<TARGET_FILE:sim_hand_node>")
+  catkin_add_gtest(test_rotation_task test/test_rotation_task.cpp)
+  target_link_libraries(test_rotation_task modex_plan gtest_main)
   # the XHAND rotation through ROS (issue 15): ~rotate, and the rehearsal driver with tiny budgets
   add_rostest_gtest(test_real_inhand test/real_inhand_rotate.test test/test_real_inhand.cpp)
   target_link_libraries(test_real_inhand modex_ros ${GTEST_LIBRARIES})

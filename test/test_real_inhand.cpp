@@ -150,6 +150,11 @@ TEST_F(RotateThroughRos, BadRequestsAndAMissingModelAreRefusedAndNothingMoves) {
   EXPECT_FALSE(missing.success);
   EXPECT_NE(missing.message.find("/nonexistent/model.modex"), std::string::npos) << missing.message;
   ros::param::set("/planner/rotate_model", std::string());
+  ros::param::set("/planner/rotate_explore", std::string("bogus"));  // exploration modes: uniform, hold, walk
+  const auto explore = rotate(0, 5, true);
+  EXPECT_FALSE(explore.success);
+  EXPECT_NE(explore.message.find("~rotate_explore"), std::string::npos) << explore.message;
+  ros::param::del("/planner/rotate_explore");
   ros::WallDuration(0.3).sleep();
   std::lock_guard<std::mutex> l(seen.m);
   EXPECT_TRUE(seen.states.empty()) << "the hand stepped for a refused request";

@@ -275,6 +275,12 @@ class Rehearsal {
              "explore_transitions,online_rollouts,ms_per_step_median,seed\n";
     }
     int ok_tracker = 0, ok_truth = 0;
+    // an evaluation belongs to the model it tested: a run resumed with a larger online
+    // budget learns on and is evaluated again (new rows, the old ones kept)
+    if (progress_.value("evaluated_after_steps", -1) != progress_.value("online_steps", 0)) {
+      progress_["evaluated"] = 0;
+      progress_["evaluated_after_steps"] = progress_.value("online_steps", 0);
+    }
     for (int k = progress_.value("evaluated", 0); k < eval_targets_ && ros::ok(); ++k) {
       const double goal = target(100000 + k);
       Eigen::Isometry3d before, after;

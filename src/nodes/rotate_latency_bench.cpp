@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "modex/ResetHand.h"
 #include "modex/Rotate.h"
 
 namespace {
@@ -30,6 +31,9 @@ int main(int argc, char** argv) {
   ros::NodeHandle pnh("~");
   const int calls = pnh.param("calls", 3), steps = pnh.param("steps", 100);
   const std::string csv = pnh.param<std::string>("csv", "");
+  // ~random: exploration calls instead (their yaw changes are printed); ~reset: a
+  // simulated hand reset before each call (lockstep scenes only)
+  const bool random = pnh.param("random", false), reset = pnh.param("reset", false);
   if (!ros::service::waitForService("/planner/rotate", ros::Duration(60))) {
     std::fprintf(stderr, "rotate_latency_bench: /planner/rotate is not up after 60 s\n");
     return 1;
@@ -38,7 +42,17 @@ int main(int argc, char** argv) {
   std::vector<double> pose, plan, state, cycle;
   int held = 0, total = 0;
   for (int c = 0; c < calls; ++c) {
+    if (reset) {
+      modex::ResetHand h;
+      h.request.seed = static_cast<std::uint64_t>(c);
+      if (!ros::service::call("/hand/reset", h) || !h.response.success) {
+        std::fprintf(stderr, "rotate_latency_bench: reset failed: %s\n", h.response.message.c_str());
+        return 1;
+      }
+      ros::WallDuration(0.3).sleep();
+    }
     modex::Rotate r;
+    r.request.random_actions = random;
     r.request.rotation = 0.5 + 0.3 * c;
     r.request.max_steps = steps;
     r.request.seed = static_cast<std::uint64_t>(c);

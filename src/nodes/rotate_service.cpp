@@ -25,6 +25,29 @@ Eigen::VectorXd jointsOf(const modex::HandState& h) {
 double degrees(double rad) { return rad * 180.0 / M_PI; }
 }  // namespace
 
+namespace {
+// The exploration's next joint targets (~rotate_explore): "uniform" draws new ones
+// every step (the authors' random data); "hold" keeps each draw 2-6 steps, so a
+// finger pushes for longer than one 0.1 s step; "walk" moves them by a random step
+// of 0.25 * scale, a random walk that sweeps the fingers through their range.
+Eigen::VectorXd explorationAction(const std::string& mode, const Eigen::VectorXd& last, double scale, int* hold,
+                                  std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> uniform(-1.0, 1.0);
+  Eigen::VectorXd a = last;
+  if (mode == "walk") {
+    for (int k = 0; k < a.size(); ++k) a[k] = std::clamp(a[k] + 0.25 * scale * uniform(rng), -scale, scale);
+    return a;
+  }
+  if (mode == "hold" && *hold > 0) {
+    --*hold;
+    return a;
+  }
+  for (int k = 0; k < a.size(); ++k) a[k] = scale * uniform(rng);
+  if (mode == "hold") *hold = std::uniform_int_distribution<int>(1, 5)(rng);
+  return a;
+}
+}  // namespace
+
 RotateService::RotateService(ros::NodeHandle& pnh, ros::NodeHandle& hand_nh, std::atomic<bool>* stop,
                              std::mutex* busy)
     : pnh_(pnh), hand_nh_(hand_nh), stop_(stop), busy_(busy) {
@@ -212,6 +235,12 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
     // rest pose (action 0): the full range for the hand model's coverage, gentle episodes
     // that keep the object in the hand for the object model's
     const double scale = std::uniform_real_distribution<double>(0.1, 1.0)(rng);
+    const std::string explore_mode = pnh_.param<std::string>("rotate_explore", "uniform");
+    if (explore_mode != "uniform" && explore_mode != "hold" && explore_mode != "walk") {
+      throw Error("~rotate_explore is " + quotedValue(explore_mode) + " (expected uniform, hold or walk)");
+    }
+    Eigen::VectorXd explore_action = Eigen::VectorXd::Zero(kRotationHandDim);
+    int explore_hold = 0;
     {
       std::lock_guard<std::mutex> lock(mutex_);
       last_step_state_ = modex::HandState();
@@ -253,9 +282,8 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
       Eigen::VectorXd state;
       if (seen.fresh) state = rotationState(jointsOf(seen.hand), seen.object.u, seen.object.v, seen.object.yaw);
       if (!planner) {  // exploration acts whatever the tracker sees: the hand model needs every step
-        Eigen::VectorXd a(kRotationHandDim);
-        for (int k = 0; k < a.size(); ++k) a[k] = scale * uniform(rng);
-        action.assign(a.data(), a.data() + a.size());
+        explore_action = explorationAction(explore_mode, explore_action, scale, &explore_hold, rng);
+        action.assign(explore_action.data(), explore_action.data() + explore_action.size());
       } else if (seen.fresh) {
         if (!lockstep) {
           std::lock_guard<std::mutex> lock(mutex_);

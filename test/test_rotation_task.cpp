@@ -1,0 +1,251 @@
+// The XHAND's real-world rotation (issue 15) in the core, learner and planner:
+// the task's state and angles, the in-hand layouts, an XHAND factorized model
+// over a joint hand model (refusals, frozen hand, file, fast rollout) and the
+// rotation cost and MPC. Synthetic data of a known system: no ROS, no simulator.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <filesystem>
+#include <random>
+
+#include "modex/core/error.h"
+#include "modex/core/inhand_layout.h"
+#include "modex/core/rotation_task.h"
+#include "modex/plan/inhand_planner.h"
+
+namespace fs = std::filesystem;
+using namespace modex;
+using learn::InHandMethod;
+
+namespace {
+
+std::string scratch(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("modex_test_rotation_" + std::to_string(getpid()));
+  fs::create_directories(p);
+  return (p / name).string();
+}
+
+template <class F>
+void expectError(F f, const std::string& words) {
+  try {
+    f();
+    ADD_FAILURE() << "no error (expected one naming '" << words << "')";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+  }
+}
+
+// A known system: the joints move halfway to their targets each step, the object's
+// yaw turns by 0.05 rad per unit of the first target and its image position drifts with it.
+TransitionSet xhandData(int episodes, int steps, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  TransitionSet d;
+  d.hand = "xhand";
+  d.state_dim = kRotationStateDim;
+  d.action_dim = kRotationHandDim;
+  for (int e = 0; e < episodes; ++e) {
+    Eigen::VectorXd q = Eigen::VectorXd::Zero(12);
+    double x = 0.5, y = 0.5, yaw = u(rng);
+    for (int t = 0; t < steps; ++t) {
+      Eigen::VectorXd a(12);
+      for (int k = 0; k < 12; ++k) a[k] = u(rng);
+      const Eigen::VectorXd s = rotationState(q, x, y, yaw);
+      q = 0.5 * q + 0.5 * a;
+      yaw += 0.05 * a[0];
+      x += 0.002 * a[1];
+      const Eigen::VectorXd n = rotationState(q, x, y, yaw);
+      const Eigen::VectorXf sf = s.cast<float>(), af = a.cast<float>(), nf = n.cast<float>();
+      d.add(e, t, sf.data(), af.data(), nf.data());
+    }
+  }
+  return d;
+}
+
+// An XHAND forward model over the 12 joints (as trainer_node writes from ~rotate's hand transitions).
+learn::InternalModel jointHandModel(Setting setting = Setting::kSequential, int state_dim = 12) {
+  learn::ModelInfo hi;
+  hi.kind = learn::ModelKind::kForward;
+  hi.hand = "xhand";
+  hi.setting = setting;
+  hi.state_dim = state_dim;
+  hi.action_dim = 12;
+  hi.hidden = {32, 32};
+  hi.state_mean.assign(state_dim, 0.0f);
+  hi.state_std.assign(state_dim, 0.5f);
+  hi.provenance = {{"state", "joints"}};
+  torch::manual_seed(5);
+  return learn::InternalModel(hi, learn::Mlp(hi.inputs(), hi.hidden, hi.outputs()));
+}
+
+learn::InHandTrainConfig quick(InHandMethod m, int epochs = 2) {
+  learn::InHandTrainConfig c = learn::defaultInHandTrainConfig(m);
+  c.epochs = epochs;
+  c.horizon = std::min(c.horizon, 3);
+  return c;
+}
+
+}  // namespace
+
+TEST(RotationTask, StateAnglesAndTargets) {
+  Eigen::VectorXd q = Eigen::VectorXd::LinSpaced(12, 0, 1.1);
+  const Eigen::VectorXd s = rotationState(q, 0.4, 0.6, 2.5);
+  ASSERT_EQ(s.size(), kRotationStateDim);
+  EXPECT_EQ(s.head(12), q);
+  EXPECT_DOUBLE_EQ(s[12], 0.4);
+  EXPECT_DOUBLE_EQ(s[13], 0.6);
+  EXPECT_NEAR(rotationStateYaw(s), 2.5, 1e-12);
+  EXPECT_NEAR(rotationStateYaw(rotationState(q, 0, 0, -3.0)), -3.0, 1e-12);
+  expectError([&] { rotationState(q.head(11), 0, 0, 0); }, "12");
+  expectError([&] { rotationState(q, NAN, 0, 0); }, "not finite");
+  expectError([&] { rotationStateYaw(q); }, "16");
+  // wrapped differences
+  EXPECT_NEAR(angleDifference(3.1, -3.1), 6.2 - 2 * M_PI, 1e-12);
+  EXPECT_NEAR(angleDifference(-3.1, 3.1), 2 * M_PI - 6.2, 1e-12);
+  EXPECT_NEAR(angleDifference(0.3, 0.1), 0.2, 1e-12);
+  EXPECT_NEAR(angleDifference(M_PI, -M_PI), 0.0, 1e-12);
+  EXPECT_GT(angleDifference(M_PI, 0), 0);  // (-pi, pi]: pi itself stays
+  // targets: [0, 180) degrees, finite
+  EXPECT_NO_THROW(checkRotationTarget(0));
+  EXPECT_NO_THROW(checkRotationTarget(M_PI / 2));
+  for (double bad : {-0.01, M_PI, 4.0, double(NAN), double(INFINITY)}) expectError([&] { checkRotationTarget(bad); }, "[0, 180)");
+  EXPECT_NEAR(kRotationSuccessRad, 3 * M_PI / 180, 1e-15);
+}
+
+TEST(RotationTask, GroundTruthRotationIsAboutTheObjectsOwnAxis) {
+  Eigen::Isometry3d a = Eigen::Isometry3d::Identity();
+  a.linear() = (Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(-0.7, Eigen::Vector3d::UnitZ()))
+                   .toRotationMatrix();  // a tilted, turned object
+  a.translation() << 0.1, -0.2, 0.3;
+  Eigen::Isometry3d b = a;
+  b.linear() = a.linear() * Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  b.translation() += Eigen::Vector3d(0.01, 0, 0);  // moving does not count
+  EXPECT_NEAR(rotationAboutOwnZ(a, b), 0.5, 1e-12);
+  EXPECT_NEAR(rotationAboutOwnZ(b, a), -0.5, 1e-12);
+  EXPECT_NEAR(rotationAboutOwnZ(a, a), 0.0, 1e-12);
+}
+
+TEST(RotationTask, LayoutsSayWhereEachPartIs) {
+  const InHandLayout& m = inhandLayout("myohand");
+  EXPECT_EQ(m.stateDim(), 21);
+  EXPECT_EQ(m.hand_dim, 15);
+  EXPECT_EQ(m.action_dim, 39);
+  EXPECT_EQ(m.orientation_begin, kInHandObjectAxis);
+  const InHandLayout& x = inhandLayout("xhand");
+  EXPECT_EQ(x.stateDim(), kRotationStateDim);
+  EXPECT_EQ(x.hand_dim, kRotationHandDim);
+  EXPECT_EQ(x.action_dim, 12);
+  EXPECT_EQ(x.hand_state, "joints");
+  EXPECT_EQ(x.position_begin + x.position_dim, x.orientation_begin);
+  EXPECT_EQ(x.orientation_begin + x.orientation_dim, x.stateDim());
+  expectError([] { inhandLayout("allegro"); }, "myohand, xhand");
+}
+
+TEST(RotationLearn, XhandHandModelsOfAnotherKindAndOtherDataAreRefused) {
+  auto refused = [](const learn::InternalModel& h, const std::string& words) {
+    expectError([&] { learn::InHandLearner(InHandMethod::kOurs, "rotate_cube", {32}, &h, quick(InHandMethod::kOurs), 50, "xhand"); },
+                words);
+  };
+  refused(jointHandModel(Setting::kQuasiStatic), "quasi-static");
+  refused(jointHandModel(Setting::kSequential, 15), "joint positions");  // a fingertip model
+  // a MyoHand model for an XHAND learner
+  learn::ModelInfo mi = jointHandModel().info();
+  mi.hand = "myohand";
+  refused(learn::InternalModel(mi, learn::Mlp(mi.inputs(), mi.hidden, mi.outputs())), "'myohand'");
+  // MyoHand in-hand data (21 + 39) and XHAND reach data (15 fingertips) for an XHAND learner
+  learn::InternalModel hand = jointHandModel();
+  learn::InHandLearner l(InHandMethod::kOurs, "rotate_cube", {32}, &hand, quick(InHandMethod::kOurs), 50, "xhand");
+  TransitionSet myo;
+  myo.hand = "myohand";
+  myo.state_dim = 21;
+  myo.action_dim = 39;
+  std::vector<float> s(21, 0.f), a(39, 0.f);
+  for (int t = 0; t < 20; ++t) myo.add(t / 10, t % 10, s.data(), a.data(), s.data());
+  expectError([&] { l.train(myo); }, "this model is for 'xhand'");
+  TransitionSet reach;
+  reach.hand = "xhand";
+  reach.state_dim = 15;
+  reach.action_dim = 12;
+  std::vector<float> r(15, 0.f), ra(12, 0.f);
+  for (int t = 0; t < 20; ++t) reach.add(t / 10, t % 10, r.data(), ra.data(), r.data());
+  expectError([&] { l.train(reach); }, "not in-hand data");
+}
+
+TEST(RotationLearn, OursLearnsTheObjectWithTheJointHandModelFrozenAndPlansWithIt) {
+  learn::InternalModel hand = jointHandModel();
+  std::vector<torch::Tensor> before;
+  for (const auto& p : hand.net()->parameters()) before.push_back(p.detach().clone());
+  learn::InHandLearner l(InHandMethod::kOurs, "rotate_cube", {64, 64}, &hand, quick(InHandMethod::kOurs, 4), 50,
+                         "xhand");
+  EXPECT_EQ(l.info().state_dim, 16);
+  EXPECT_EQ(l.info().action_dim, 12);
+  EXPECT_EQ(l.info().hand, "xhand");
+  const TransitionSet data = xhandData(30, 30, 1);
+  const auto first = l.train(data);
+  const auto second = l.train(data);
+  EXPECT_LT(second.validation_loss, first.validation_loss);
+  // the factorized net's copy of the hand model stays as pretrained
+  auto frozen = l.net()->hand->parameters();
+  for (size_t i = 0; i < frozen.size(); ++i) EXPECT_TRUE(torch::equal(frozen[i], before[i])) << "layer " << i;
+  const std::string file = scratch("rotate_cube.modex");
+  l.saveModel(file);
+  auto model = std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(file));
+  EXPECT_EQ(model->info.hand, "xhand");
+  EXPECT_EQ(model->info.task, "rotate_cube");
+  EXPECT_EQ(model->info.frames_per_step, 50);
+  // the planner's fast rollout is the network's own prediction, at any thread count
+  const torch::Tensor start = torch::from_blob(const_cast<float*>(data.states.data()), {16}).clone();
+  torch::manual_seed(2);
+  const torch::Tensor actions = torch::rand({23, 5, 12}) * 2 - 1;
+  torch::Tensor s = start.reshape({1, -1}).expand({23, 16}).contiguous();
+  std::vector<torch::Tensor> ref;
+  for (int t = 0; t < 5; ++t) ref.push_back(s = model->predictNext(s, actions.select(1, t)));
+  const torch::Tensor want = torch::stack(ref, 1);
+  for (int threads : {1, 2}) {
+    plan::InHandDynamics dyn(model, threads);
+    EXPECT_EQ(dyn.stateDim(), 16);
+    torch::Tensor traj;
+    dyn.rollout(start, actions, &traj);
+    EXPECT_TRUE(torch::allclose(traj, want, 1e-4, 1e-5)) << "threads " << threads << ": max diff "
+                                                          << (traj - want).abs().max().item<double>();
+  }
+  // MPC with the rotation cost: bounded, finite joint targets; wrong states refused
+  plan::PlannerConfig cfg = plan::inhandPlannerConfig();
+  cfg.samples = 64;
+  plan::InHandMpc mpc(model, cfg);
+  const Eigen::VectorXd st = Eigen::Map<const Eigen::VectorXf>(data.states.data(), 16).cast<double>();
+  plan::RotationCost cost(rotationStateYaw(st) + 0.5, st[12], st[13]);
+  const Eigen::VectorXd a = mpc.act(st, cost);
+  ASSERT_EQ(a.size(), 12);
+  EXPECT_TRUE(a.allFinite());
+  EXPECT_LE(a.cwiseAbs().maxCoeff(), 1.0);
+  Eigen::VectorXd bad = st;
+  bad[14] = NAN;
+  EXPECT_THROW(mpc.act(bad, cost), Error);
+  EXPECT_THROW(mpc.act(st.head(15), cost), Error);
+}
+
+TEST(RotationPlan, CostRewardsTurningToTheGoalAndPenalisesPushingTheObjectOut) {
+  const double goal = 0.8, g = 0.98;
+  plan::RotationCost cost(goal, 0.5, 0.5);
+  torch::Tensor traj = torch::zeros({3, 2, 16});
+  traj.slice(2, 12, 14).fill_(0.5f);
+  auto yaw = [&](int i, double y, double r) {  // (cos, sin) scaled by r: a model's output need not be on the circle
+    traj.select(0, i).select(1, 14).fill_(static_cast<float>(r * std::cos(y)));
+    traj.select(0, i).select(1, 15).fill_(static_cast<float>(r * std::sin(y)));
+  };
+  yaw(0, goal, 1.3);    // at the goal
+  yaw(1, goal - M_PI / 2, 1.0);  // 90 degrees short
+  yaw(2, goal, 1.0);
+  traj.select(0, 2).select(1, 12).fill_(0.7f);  // at the goal, pushed 0.2 of the image away
+  const torch::Tensor c = cost.evaluate(traj, torch::zeros({3, 2, 12}));
+  EXPECT_NEAR(c[0].item<double>(), 0.0, 1e-5);
+  EXPECT_NEAR(c[1].item<double>(), 1.0 * (1 + g), 1e-5);
+  EXPECT_NEAR(c[2].item<double>(), (2.0 * 0.2 + 5.0) * (1 + g), 1e-4);
+  RotationCostConfig bad;
+  bad.gamma = 0;
+  expectError([&] { plan::RotationCost(goal, 0.5, 0.5, bad); }, "gamma");
+  expectError([&] { plan::RotationCost(NAN, 0.5, 0.5); }, "not finite");
+}
