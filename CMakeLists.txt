@@ -162,7 +162,7 @@ add_dependencies(modex_gesture modex_cost_sandbox)
 # --- the command-line tool: `rosrun modex modex <subcommand>`, no ROS master needed ---
 add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp src/tools/cmd_learn.cpp src/tools/cmd_inhand.cpp src/tools/cmd_adaptation.cpp
   src/tools/cmd_online_adaptation.cpp
-  src/tools/cmd_realtime.cpp
+  src/tools/cmd_realtime.cpp src/tools/cmd_rotate.cpp
   src/tools/cmd_plan.cpp src/tools/cmd_eval.cpp src/tools/cmd_gesture.cpp src/tools/cmd_rl.cpp)
 set_target_properties(modex_cli PROPERTIES OUTPUT_NAME modex)
 target_link_libraries(modex_cli modex_ros modex_plan modex_rl modex_gesture)

@@ -110,6 +110,21 @@ void ObjectScene::applyControls() {
   }
 }
 
+void ObjectScene::writeControls(const Eigen::VectorXd& action, mjData* d) const {
+  for (int i = 0; i < actionDim(); ++i) {
+    const int id = actuators_[i];
+    const double lo = model_->actuator_ctrlrange[2 * id], hi = model_->actuator_ctrlrange[2 * id + 1];
+    const double a = std::isfinite(action[i]) ? action[i] : 0.0;
+    d->ctrl[id] = std::clamp(actionToControl(hand_.action_map, a, lo, hi), lo, hi);
+  }
+}
+
+Eigen::VectorXd ObjectScene::jointPositionsOf(const mjData* d) const {
+  Eigen::VectorXd q(joint_qpos_.size());
+  for (size_t j = 0; j < joint_qpos_.size(); ++j) q[j] = d->qpos[joint_qpos_[j]];
+  return q;
+}
+
 void ObjectScene::stepFrames(int frames) {
   for (int f = 0; f < frames; ++f) mj_step(model_, data_);
 }
@@ -144,6 +159,7 @@ Eigen::Isometry3d bodyPose(const mjData* d, int body) {
 
 Eigen::Isometry3d ObjectScene::handFrame() const { return bodyPose(data_, hand_body_); }
 Eigen::Isometry3d ObjectScene::objectPose() const { return bodyPose(data_, object_body_); }
+Eigen::Isometry3d ObjectScene::objectPoseOf(const mjData* d) const { return bodyPose(d, object_body_); }
 
 // A free joint's qvel: linear velocity in the world frame, then angular velocity in the body frame.
 Eigen::Vector3d ObjectScene::objectLinearVelocity() const {

@@ -153,8 +153,8 @@ InHandMpc::InHandMpc(std::shared_ptr<learn::LearnedInHandModel> model, PlannerCo
 
 InHandMpc::InHandMpc(std::unique_ptr<Dynamics> dynamics, PlannerConfig config, InHandCostConfig cost)
     : cfg_(config), cost_cfg_(cost), dynamics_(std::move(dynamics)) {
-  if (!dynamics_ || dynamics_->stateDim() != kInHandStateDim) {
-    throw Error("in-hand planner: the dynamics must be in-hand dynamics (21-d states)");
+  if (!dynamics_ || (dynamics_->stateDim() != kInHandStateDim && dynamics_->stateDim() != kRotationStateDim)) {
+    throw Error("in-hand planner: the dynamics must be in-hand dynamics (21-d MyoHand or 16-d XHAND states)");
   }
   cfg_.validate(Method::kFmCem);
   cem_ = std::make_unique<CemOptimizer>(cfg_);
@@ -213,6 +213,58 @@ void InHandSimDynamics::rollout(const torch::Tensor&, const torch::Tensor& actio
         for (int f = 0; f < frames; ++f) mj_step(m, d);
         const Eigen::VectorXd s = env_->stateOf(d);
         for (int k = 0; k < kInHandStateDim; ++k) out[(i * h + t) * kInHandStateDim + k] = static_cast<float>(s[k]);
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (size_t w = 1; w < workers_.size() && static_cast<int64_t>(w) < n; ++w) pool.emplace_back(work, w);
+  work(0);
+  for (auto& t : pool) t.join();
+}
+
+// ------------------------------------------------------------------------- XHAND SIM+CEM
+RotationSimDynamics::RotationSimDynamics(const ObjectScene* scene, int frames_per_step, int threads)
+    : scene_(scene), frames_(frames_per_step) {
+  if (!scene_) throw Error("rotation SIM+CEM needs the scene");
+  if (frames_ < 1) throw Error("rotation SIM+CEM: frames_per_step must be >= 1");
+  for (int t = 0; t < std::max(1, threads); ++t) {
+    mjData* d = mj_makeData(scene_->mj());
+    if (!d) throw Error("MuJoCo: cannot allocate mjData for rotation SIM+CEM");
+    workers_.push_back(d);
+  }
+}
+
+RotationSimDynamics::~RotationSimDynamics() {
+  for (mjData* d : workers_) mj_deleteData(d);
+}
+
+Eigen::VectorXd RotationSimDynamics::stateOf(const mjData* d) const {
+  const Eigen::Isometry3d pose = scene_->objectPoseOf(d);
+  const Eigen::Vector3d shift = pose.translation() - start_.translation();
+  return rotationState(scene_->jointPositionsOf(d), 0.5 + 2.40 * shift.x(), 0.5 + 3.20 * shift.y(),
+                       start_yaw_ + rotationAboutOwnZ(start_, pose));
+}
+
+void RotationSimDynamics::rollout(const torch::Tensor&, const torch::Tensor& actions, torch::Tensor* traj) {
+  const mjModel* m = scene_->mj();
+  const int64_t n = actions.size(0), h = actions.size(1), a = actions.size(2);
+  if (a != actionDim()) throw Error("rotation SIM+CEM: actions have " + std::to_string(a) + " values, expected 12");
+  if (!traj->defined() || traj->size(0) != n || traj->size(1) != h) *traj = torch::empty({n, h, kRotationStateDim});
+  const torch::Tensor acts = actions.contiguous();
+  const float* in = acts.data_ptr<float>();
+  float* out = traj->data_ptr<float>();
+  const mjData* live = scene_->mjdata();
+  auto work = [&](size_t w) {
+    mjData* d = workers_[w];
+    Eigen::VectorXd action(a);
+    for (int64_t i = static_cast<int64_t>(w); i < n; i += static_cast<int64_t>(workers_.size())) {
+      mj_copyData(d, m, live);
+      for (int64_t t = 0; t < h; ++t) {
+        for (int64_t k = 0; k < a; ++k) action[k] = in[(i * h + t) * a + k];
+        scene_->writeControls(action, d);
+        for (int f = 0; f < frames_; ++f) mj_step(m, d);
+        const Eigen::VectorXd s = stateOf(d);
+        for (int k = 0; k < kRotationStateDim; ++k) out[(i * h + t) * kRotationStateDim + k] = static_cast<float>(s[k]);
       }
     }
   };

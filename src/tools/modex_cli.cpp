@@ -36,6 +36,7 @@ int evalAdaptation(const Args& args);
 int evalOnlineAdaptation(const Args& args);
 int evalReachUnderFaults(const Args& args);
 int evalRealtime(const Args& args);
+int evalRotateSim(const Args& args);
 
 namespace {
 
@@ -96,6 +97,10 @@ const char* kUsage =
     "        [--method sim_cem --threads 2] [--execute mean|best] [--warm-start false] [--start settled|authors]\n"
     "        [--pretrain-only true] [--residual true (the net predicts the change; false: the next state)]\n"
     "                                the in-hand study: online loop per task/method/seed, resumable; inhand.csv\n"
+    "  eval rotate-sim [--object cube|orange|cylinder] [--targets 15,45,90] [--samples 200] [--steps 50] [--threads T]\n"
+    "        [--horizon 7] [--position-weight 2]\n"
+    "                                the XHAND rotation planned through the scene itself (SIM+CEM): what a perfect\n"
+    "                                model would let the planner do (docs/real_inhand.md)\n"
     "  eval adaptation [--hand myohand,shadow,allegro] [--setting quasi_static] [--broken A,B] [--fatigue 0.8,0.6,..]\n"
     "        [--fatigue-group A,B] [--finetune-samples 1000] [--eval-samples 500] [--finetune-epochs 30]\n"
     "        [--train-transitions 10000] [--epochs E] [--model F] [--seed 0] [--out docs/results]\n"
@@ -270,6 +275,7 @@ int main(int argc, char** argv) {
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "reach") return evalReach(args, argv);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "ablation") return evalAblation(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "realtime") return evalRealtime(args);
+    if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "rotate-sim") return evalRotateSim(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "inhand") return evalInHand(args, argv);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "adaptation") {
       if (args.get("online", "false") == "true") return evalOnlineAdaptation(args);

@@ -60,6 +60,12 @@ class ObjectScene {
   // hand). Refused (false, reason; nothing changed) for a non-finite pose.
   bool setObjectPose(const Eigen::Isometry3d& world_T_object, std::string* reason = nullptr);
 
+  // For rollouts on copies of the scene's data (a simulator as the planner's model):
+  // the action's controls written into `d`, and the joints and object pose read from one.
+  void writeControls(const Eigen::VectorXd& action, mjData* d) const;
+  Eigen::VectorXd jointPositionsOf(const mjData* d) const;
+  Eigen::Isometry3d objectPoseOf(const mjData* d) const;
+
   const mjModel* mj() const { return model_; }
   const mjData* mjdata() const { return data_; }
 

@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "modex/core/inhand.h"
+#include "modex/core/object_scene.h"
 #include "modex/core/rotation_task.h"
 #include "modex/learn/inhand_model.h"
 #include "modex/plan/planner.h"
@@ -55,6 +56,32 @@ class InHandSimDynamics : public Dynamics {
  private:
   const InHandEnv* env_;
   const mjModel* bound_ = nullptr;   // the variant the workers' data belong to (a reset may change it)
+  std::vector<mjData*> workers_;
+};
+
+// SIM+CEM for the XHAND rotation: the scene itself as the model (what the planner
+// and the rotation cost can do with a perfect one; a diagnostic, not the real loop,
+// which sees only the tracker). Rollouts start from the scene's live mjData, one
+// mjData per thread; the 16-d states are the joints and the tracker's quantities
+// computed from the true pose: yaw = the object's turn about its own z since
+// `start` (plus start_yaw), u, v = 0.5 + its world x, y shift since then in image
+// fractions of the default camera (f 615 px at 0.40 m: 2.40 widths, 3.20 heights a metre).
+class RotationSimDynamics : public Dynamics {
+ public:
+  RotationSimDynamics(const ObjectScene* scene, int frames_per_step = 50, int threads = 1);
+  ~RotationSimDynamics() override;
+  int stateDim() const override { return kRotationStateDim; }
+  int actionDim() const override { return scene_->actionDim(); }
+  // The reference the states are measured from (the episode's start pose).
+  void setStart(const Eigen::Isometry3d& start_pose, double start_yaw = 0) { start_ = start_pose; start_yaw_ = start_yaw; }
+  Eigen::VectorXd stateOf(const mjData* d) const;
+  void rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* trajectory) override;
+
+ private:
+  const ObjectScene* scene_;
+  int frames_;
+  Eigen::Isometry3d start_ = Eigen::Isometry3d::Identity();
+  double start_yaw_ = 0;
   std::vector<mjData*> workers_;
 };
 

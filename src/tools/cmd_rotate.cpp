@@ -1,0 +1,75 @@
+// `modex eval rotate-sim [--horizon 7] [--position-weight 2]`: the XHAND rotation planned through the scene itself
+// (RotationSimDynamics, SIM+CEM): can the planner and the rotation cost turn the
+// object about its own z with a perfect model? The diagnostic beside the real loop
+// (docs/real_inhand.md), which learns its model and sees only the tracker.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "cli_args.h"
+#include "modex/core/error.h"
+#include "modex/core/rotation_task.h"
+#include "modex/plan/inhand_planner.h"
+#include "modex/plan/parallel.h"
+
+namespace modex::cli {
+
+int evalRotateSim(const Args& args) {
+  const std::string object = args.get("object", "cube");
+  const int samples = static_cast<int>(args.number("samples", 200));
+  const int steps = static_cast<int>(args.number("steps", 50));
+  const int threads = plan::checkedThreads(static_cast<int>(args.number("threads", plan::hardwareThreads())), "--threads");
+  std::vector<double> targets;
+  for (const auto& t : splitList(args.get("targets", "15,45,90"))) {
+    targets.push_back(std::stod(t) * M_PI / 180);
+    checkRotationTarget(targets.back());
+  }
+  if (samples < 20 || steps < 1) throw Error("--samples must be >= 20 and --steps >= 1");
+  if (args.number("horizon", 7) < 1) throw Error("--horizon must be >= 1");
+  plan::pinMathThreads(1);
+  ObjectScene scene(object);
+  plan::PlannerConfig cfg = plan::inhandPlannerConfig();
+  cfg.samples = samples;
+  cfg.horizon = static_cast<int>(args.number("horizon", cfg.horizon));
+  RotationCostConfig cost_cfg;
+  cost_cfg.position_weight = args.number("position-weight", cost_cfg.position_weight);
+  cost_cfg.validate();
+  auto dyn = std::make_unique<plan::RotationSimDynamics>(&scene, 50, threads);
+  plan::RotationSimDynamics* sim = dyn.get();
+  plan::InHandMpc mpc(std::move(dyn), cfg);
+  std::printf("rotation SIM+CEM, %s: CEM %d x %d x %d on %d thread(s), position weight %.2f, %d steps (%.1f s) a target\n",
+              object.c_str(), samples, cfg.horizon, cfg.iterations, threads, cost_cfg.position_weight, steps, 0.1 * steps);
+  int solved = 0;
+  for (size_t k = 0; k < targets.size(); ++k) {
+    scene.reset(k);
+    scene.stepFrames(50);
+    const Eigen::Isometry3d start = scene.objectPose();
+    sim->setStart(start);
+    plan::RotationCost cost(targets[k], 0.5, 0.5, cost_cfg);
+    mpc.reseed(k);
+    const auto t0 = std::chrono::steady_clock::now();
+    double turned = 0, best = 1e9;
+    int used = 0;
+    for (; used < steps; ++used) {
+      const Eigen::VectorXd s = sim->stateOf(scene.mjdata());
+      turned = rotationAboutOwnZ(start, scene.objectPose());
+      best = std::min(best, std::abs(angleDifference(turned, targets[k])));
+      if (std::abs(angleDifference(turned, targets[k])) <= kRotationSuccessRad) break;
+      const Eigen::VectorXd a = mpc.act(s, cost);
+      scene.setAction(a);
+      scene.stepFrames(50);
+    }
+    turned = rotationAboutOwnZ(start, scene.objectPose());
+    const bool ok = std::abs(angleDifference(turned, targets[k])) <= kRotationSuccessRad;
+    solved += ok;
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("target %5.1f deg: turned %6.1f deg after %d steps (closest %.1f deg off), %s, %.1f s a step\n",
+                targets[k] * 180 / M_PI, turned * 180 / M_PI, used, best * 180 / M_PI, ok ? "solved" : "missed",
+                secs / std::max(1, used));
+    std::fflush(stdout);
+  }
+  std::printf("%s: %d / %zu within 3 degrees\n", object.c_str(), solved, targets.size());
+  return 0;
+}
+
+}  // namespace modex::cli
