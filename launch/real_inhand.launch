@@ -34,6 +34,7 @@
   <arg name="object_epochs" default="30"/>
   <arg name="method" default="ours"/>
   <arg name="samples" default="300"/>
+  <arg name="threads" default="1"/>
   <arg name="seed" default="0"/>
   <arg name="noise_sigma" default="0"/>
   <arg name="blur_sigma" default="0"/>
@@ -86,6 +87,7 @@
     <param name="setting" value="sequential"/>
     <param name="rotate_object" value="$(arg object)"/>
     <param name="rotate_samples" value="$(arg samples)"/>
+    <param name="rotate_threads" value="$(arg threads)"/>
     <param name="rotate_model" value="$(arg rotate_model)"/>
   </node>
   <node name="trainer" pkg="modex" type="trainer_node" output="screen" required="true">
