@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The paper's real-world in-hand experiment, rehearsed in simulation through the ROS
+# nodes (docs/real_inhand.md): for each object, 20 minutes of random exploration, the
+# joint hand model, online learning of the object model within 30 minutes of rollouts,
+# then 10 random targets in [0, 90] degrees, success within 3 degrees by the tracker and
+# by ground truth. Rows go to docs/results/real_inhand.csv; the table beside the paper's
+# 6/10, 2/10, 8/10 is printed at the end. Resumable: run it again and every object
+# continues where it stopped (its run in docs/results/real_inhand_runs/<object>).
+#   bash scripts/real_inhand_rehearsal.sh [cube|orange|cylinder ...]   (default: all three)
+# Budgets: EXPLORE_SECONDS (1200), ONLINE_SECONDS (1800), EVAL_TARGETS (10).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+objects=("$@")
+[ ${#objects[@]} -gt 0 ] || objects=(cube orange cylinder)
+for object in "${objects[@]}"; do
+  echo "== $object"
+  start=$(date +%s)
+  roslaunch modex real_inhand.launch emulated:=true object:="$object" \
+    run_dir:="$PWD/docs/results/real_inhand_runs/$object" csv:="$PWD/docs/results/real_inhand.csv" \
+    explore_seconds:="${EXPLORE_SECONDS:-1200}" online_seconds:="${ONLINE_SECONDS:-1800}" \
+    eval_targets:="${EVAL_TARGETS:-10}" rollout_steps:=100 iteration_rollouts:=20 object_epochs:=20
+  echo "== $object: $(( ($(date +%s) - start) / 60 )) min of wall time"
+done
+python3 scripts/real_inhand_table.py docs/results/real_inhand.csv
