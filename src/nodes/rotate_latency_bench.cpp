@@ -7,11 +7,13 @@
 // prints p50 / p99 per stage, and writes them to ~csv when given.
 //   scripts/bench_real_inhand_latency.sh [model] (launches real_inhand.launch wire:=true)
 #include <ros/ros.h>
+#include <sensor_msgs/Image.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -34,6 +36,38 @@ int main(int argc, char** argv) {
   // ~random: exploration calls instead (their yaw changes are printed); ~reset: a
   // simulated hand reset before each call (lockstep scenes only)
   const bool random = pnh.param("random", false), reset = pnh.param("reset", false);
+  // ~strip_dir: the tracker's debug images (the detection drawn) during the first call,
+  // one every ~strip_every s, as strip_<k>.ppm (docs/real_inhand.md's strip of a rotation)
+  const std::string strip_dir = pnh.param<std::string>("strip_dir", "");
+  const double strip_every = pnh.param("strip_every", 1.0);
+  std::mutex strip_mutex;
+  bool strip_on = false;
+  int strip_count = 0;
+  ros::WallTime strip_next;
+  ros::Subscriber strip_sub;
+  ros::AsyncSpinner spinner(1);
+  if (!strip_dir.empty()) {
+    ros::NodeHandle nh;
+    strip_sub = nh.subscribe<sensor_msgs::Image>("/tag_tracker/debug_image", 2,
+        boost::function<void(const sensor_msgs::Image::ConstPtr&)>([&](const sensor_msgs::Image::ConstPtr& m) {
+          std::lock_guard<std::mutex> lock(strip_mutex);
+          if (!strip_on || ros::WallTime::now() < strip_next || m->encoding != "bgr8") return;
+          strip_next = ros::WallTime::now() + ros::WallDuration(strip_every);
+          const std::string path = strip_dir + "/strip_" + std::to_string(strip_count++) + ".ppm";
+          FILE* f = std::fopen(path.c_str(), "wb");
+          if (!f) return;
+          std::fprintf(f, "P6\n%u %u\n255\n", m->width, m->height);
+          for (unsigned y = 0; y < m->height; ++y) {
+            const unsigned char* row = m->data.data() + y * m->step;
+            for (unsigned x = 0; x < m->width; ++x) {
+              const unsigned char rgb[3] = {row[3 * x + 2], row[3 * x + 1], row[3 * x]};
+              std::fwrite(rgb, 1, 3, f);
+            }
+          }
+          std::fclose(f);
+        }));
+    spinner.start();
+  }
   if (!ros::service::waitForService("/planner/rotate", ros::Duration(60))) {
     std::fprintf(stderr, "rotate_latency_bench: /planner/rotate is not up after 60 s\n");
     return 1;
@@ -53,10 +87,19 @@ int main(int argc, char** argv) {
     }
     modex::Rotate r;
     r.request.random_actions = random;
-    r.request.rotation = 0.5 + 0.3 * c;
+    r.request.rotation = pnh.hasParam("rotation_deg") ? pnh.param("rotation_deg", 45.0) * M_PI / 180 : 0.5 + 0.3 * c;
     r.request.max_steps = steps;
     r.request.seed = static_cast<std::uint64_t>(c);
-    if (!ros::service::call("/planner/rotate", r) || !r.response.success) {
+    {
+      std::lock_guard<std::mutex> lock(strip_mutex);
+      strip_on = c == 0 && !strip_dir.empty();
+    }
+    const bool ok = ros::service::call("/planner/rotate", r);
+    {
+      std::lock_guard<std::mutex> lock(strip_mutex);
+      strip_on = false;
+    }
+    if (!ok || !r.response.success) {
       std::fprintf(stderr, "rotate_latency_bench: ~rotate failed: %s\n", r.response.message.c_str());
       return 1;
     }
