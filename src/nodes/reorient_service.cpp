@@ -1,5 +1,7 @@
 #include "reorient_service.h"
 
+#include "inhand_service_common.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -50,23 +52,12 @@ plan::InHandMpc& ReorientService::mpc() {
   if (path.empty()) throw Error("no in-hand model: set ~inhand_model to a model file (modex eval inhand, trainer_node)");
   if (path != model_path_ || !mpc_) {
     mpc_.reset();
-    checkInputFile(path, "~inhand_model", static_cast<std::uintmax_t>(1) << 30);
-    auto model = std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(path));
-    for (const auto& p : model->net->parameters()) {
-      if (!torch::isfinite(p).all().item<bool>()) {
-        throw Error("~inhand_model " + quotedValue(path) + " has weights that are not finite (a diverged training)");
-      }
+    auto model = loadCheckedInHandModel(path, "~inhand_model");
+    if (model->info.hand != "myohand") {
+      throw Error("~inhand_model " + quotedValue(path) + " is a " + model->info.hand + " in-hand model (task " +
+                  model->info.task + "); ~reorient needs a MyoHand one (an XHAND rotation model is ~rotate's)");
     }
-    plan::PlannerConfig cfg = plan::inhandPlannerConfig();
-    cfg.samples = pnh_.param("inhand_samples", cfg.samples);
-    cfg.horizon = pnh_.param("inhand_horizon", cfg.horizon);
-    cfg.iterations = pnh_.param("inhand_iterations", cfg.iterations);
-    if (cfg.samples < cfg.elites || cfg.samples > 1000000 || cfg.horizon < 1 || cfg.horizon > 1000 ||
-        cfg.iterations < 1 || cfg.iterations > 10000) {
-      throw Error("in-hand planner parameters out of range: ~inhand_samples " + std::to_string(cfg.samples) +
-                  " (20..1000000), ~inhand_horizon " + std::to_string(cfg.horizon) + " (1..1000), ~inhand_iterations " +
-                  std::to_string(cfg.iterations) + " (1..10000)");
-    }
+    const plan::PlannerConfig cfg = inhandPlannerParams(pnh_, "inhand", plan::inhandPlannerConfig().samples);
     // all cores by default, as ~threads: the node pins torch and OpenBLAS to one thread
     const int threads = plan::checkedThreads(pnh_.param("inhand_threads", plan::hardwareThreads()), "~inhand_threads");
     mpc_ = std::make_unique<plan::InHandMpc>(model, cfg, plan::InHandCostConfig{}, threads);
@@ -126,12 +117,7 @@ bool ReorientService::onReorient(modex::Reorient::Request& req, modex::Reorient:
       for (int i = 0; i < 4; ++i) q[i] = req.goal[i];
       if (!checkUnitQuaternion(q, &why)) throw Error("goal: " + why);
     }
-    if (req.max_steps < 0 || req.max_steps > 100000) {
-      throw Error("max_steps is " + std::to_string(req.max_steps) + " (expected 0 for the episode, or 1..100000)");
-    }
-    if (!std::isfinite(req.timeout) || req.timeout < 0 || req.timeout > 1e6) {
-      throw Error("timeout is " + number(req.timeout) + " s (expected 0 for none, or up to 1e6 s)");
-    }
+    checkStepsAndTimeout(req.max_steps, req.timeout, "the episode");
     if (req.variant.size() > 256) throw Error("variant is " + quotedValue(req.variant) + " (too long)");
     if (!req.reset && !req.variant.empty()) throw Error("variant is given without reset (it names a new episode's object)");
   } catch (const std::exception& e) {

@@ -1,5 +1,7 @@
 #include "rotate_service.h"
 
+#include "inhand_service_common.h"
+
 #include <algorithm>
 #include <cmath>
 #include <memory>
@@ -86,28 +88,13 @@ plan::InHandMpc& RotateService::mpc() {
   }
   if (path != model_path_ || !mpc_) {
     mpc_.reset();
-    checkInputFile(path, "~rotate_model", static_cast<std::uintmax_t>(1) << 30);
-    auto model = std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(path));
+    auto model = loadCheckedInHandModel(path, "~rotate_model");
     if (model->info.hand != "xhand") {
       throw Error("~rotate_model " + quotedValue(path) + " is a " + model->info.hand + " in-hand model (task " +
                   model->info.task + "); the rotation needs one over the XHAND's joints and the tracker's object state");
     }
-    for (const auto& p : model->net->parameters()) {
-      if (!torch::isfinite(p).all().item<bool>()) {
-        throw Error("~rotate_model " + quotedValue(path) + " has weights that are not finite (a diverged training)");
-      }
-    }
-    plan::PlannerConfig cfg = plan::inhandPlannerConfig();
     // 10 Hz on one core (docs/real_inhand.md): fewer samples than the simulated tasks' 1,000
-    cfg.samples = pnh_.param("rotate_samples", 300);
-    cfg.horizon = pnh_.param("rotate_horizon", cfg.horizon);
-    cfg.iterations = pnh_.param("rotate_iterations", cfg.iterations);
-    if (cfg.samples < cfg.elites || cfg.samples > 1000000 || cfg.horizon < 1 || cfg.horizon > 1000 ||
-        cfg.iterations < 1 || cfg.iterations > 10000) {
-      throw Error("rotation planner parameters out of range: ~rotate_samples " + std::to_string(cfg.samples) +
-                  " (20..1000000), ~rotate_horizon " + std::to_string(cfg.horizon) + " (1..1000), ~rotate_iterations " +
-                  std::to_string(cfg.iterations) + " (1..10000)");
-    }
+    const plan::PlannerConfig cfg = inhandPlannerParams(pnh_, "rotate", 300);
     const int threads = plan::checkedThreads(pnh_.param("rotate_threads", 1), "~rotate_threads");
     mpc_ = std::make_unique<plan::InHandMpc>(model, cfg, plan::InHandCostConfig{}, threads);
     model_path_ = path;
@@ -203,12 +190,7 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
   // the whole request first: nothing moves for a bad one
   try {
     checkRotationTarget(req.rotation);
-    if (req.max_steps < 0 || req.max_steps > 100000) {
-      throw Error("max_steps is " + std::to_string(req.max_steps) + " (expected 0 for ~rotate_max_steps, or 1..100000)");
-    }
-    if (!std::isfinite(req.timeout) || req.timeout < 0 || req.timeout > 1e6) {
-      throw Error("timeout is " + number(req.timeout) + " s (expected 0 for none, or up to 1e6 s)");
-    }
+    checkStepsAndTimeout(req.max_steps, req.timeout, "~rotate_max_steps");
     if (max_held < 1 || !std::isfinite(period) || period <= 0 || period > 10) {
       throw Error("~rotate_max_held must be >= 1 and ~rotate_period in (0, 10] s");
     }
