@@ -306,6 +306,10 @@ TEST(InHandSimNode, MuscleCommandsMoveTheFingertipsAndBadOnesAreHeldOff) {
   // a command on the topic is held like the plain hand's; a non-finite one is refused
   ros::NodeHandle nh;
   ros::Publisher pub = nh.advertise<modex::HandCommand>("/hand/command", 10, true);
+  const ros::WallTime connect0 = ros::WallTime::now();  // the node must be connected before the first message
+  while (pub.getNumSubscribers() == 0 && (ros::WallTime::now() - connect0).toSec() < 10)
+    ros::WallDuration(0.01).sleep();
+  ASSERT_GT(pub.getNumSubscribers(), 0u) << "sim_hand_node never subscribed to /hand/command";
   modex::HandCommand good;
   good.action.assign(39, 0.3);
   pub.publish(good);
@@ -445,10 +449,20 @@ TEST(InHandSimNode, RealtimeEpisodesEndAfter50StepsAndHoldUntilReset) {
   r = call("/rt/reset", r);
   ASSERT_TRUE(r.response.success) << r.response.message;
   EXPECT_EQ(r.response.variant, "box");
+  const ros::Time reset_stamp = r.response.object.header.stamp;
   const ros::WallTime t0 = ros::WallTime::now();
+  // only this episode's states: the node ran an episode of its own since launch,
+  // and its done states may still be in flight when the reset returns
+  auto thisEpisode = [&] {
+    std::vector<modex::InHandObjectState> mine;
+    for (const auto& m : seen)
+      if (m.header.stamp >= reset_stamp) mine.push_back(m);
+    return mine;
+  };
   auto ended = [&] {
     std::lock_guard<std::mutex> l(mu);
-    return !seen.empty() && seen.back().done;
+    const auto mine = thisEpisode();
+    return !mine.empty() && mine.back().done;
   };
   while (!ended() && (ros::WallTime::now() - t0).toSec() < 10) ros::WallDuration(0.01).sleep();
   const double took = (ros::WallTime::now() - t0).toSec();
@@ -456,12 +470,15 @@ TEST(InHandSimNode, RealtimeEpisodesEndAfter50StepsAndHoldUntilReset) {
   EXPECT_LT(took, 5.0) << "50 steps of 10 ms in realtime";
   ros::WallDuration(0.5).sleep();
   std::lock_guard<std::mutex> l(mu);
-  const auto& last = seen.back();
+  const auto mine = thisEpisode();
+  ASSERT_FALSE(mine.empty());
+  EXPECT_LE(mine.front().step, 5) << "the reset started a new episode";
+  const auto& last = mine.back();
   EXPECT_TRUE(last.done);
   EXPECT_EQ(last.step, 50) << "the zero action holds the cube on the palm for the whole episode";
   EXPECT_FALSE(last.dropped);
   int after_end = 0;
-  for (const auto& m : seen) after_end += m.done;
+  for (const auto& m : mine) after_end += m.done;
   EXPECT_GT(after_end, 10) << "the done state keeps coming";
   for (const auto& m : seen) {
     EXPECT_LE(m.step, 50);
