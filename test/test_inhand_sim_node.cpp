@@ -23,6 +23,7 @@
 #include "modex/SetActuatorFault.h"
 #include "modex/SetInHandGoal.h"
 #include "modex/StepHand.h"
+#include "ros_test_wait.h"
 
 namespace {
 
@@ -306,10 +307,7 @@ TEST(InHandSimNode, MuscleCommandsMoveTheFingertipsAndBadOnesAreHeldOff) {
   // a command on the topic is held like the plain hand's; a non-finite one is refused
   ros::NodeHandle nh;
   ros::Publisher pub = nh.advertise<modex::HandCommand>("/hand/command", 10, true);
-  const ros::WallTime connect0 = ros::WallTime::now();  // the node must be connected before the first message
-  while (pub.getNumSubscribers() == 0 && (ros::WallTime::now() - connect0).toSec() < 10)
-    ros::WallDuration(0.01).sleep();
-  ASSERT_GT(pub.getNumSubscribers(), 0u) << "sim_hand_node never subscribed to /hand/command";
+  ASSERT_TRUE(modex_test::waitForSubscriber(pub)) << "sim_hand_node never subscribed to /hand/command";
   modex::HandCommand good;
   good.action.assign(39, 0.3);
   pub.publish(good);

@@ -13,6 +13,7 @@
 #include "modex/ResetHand.h"
 #include "modex/SetActuatorFault.h"
 #include "modex/StepHand.h"
+#include "ros_test_wait.h"
 
 namespace {
 
@@ -151,6 +152,7 @@ TEST(SimHandNode, BadStepRequestsAreRefusedWithAReason) {
 TEST(SimHandNode, BadCommandsAreIgnoredAndTheLastValidActionHeld) {
   ros::NodeHandle nh;
   ros::Publisher pub = nh.advertise<modex::HandCommand>("/ls/command", 10, true);
+  ASSERT_TRUE(modex_test::waitForSubscriber(pub)) << "sim_hand_node never subscribed to /ls/command";
   modex::HandCommand good;
   good.action.assign(39, 0.25);
   pub.publish(good);
