@@ -713,12 +713,27 @@ def inhand_scene():
 # round object rolls into the half-closed fingers (the zero action holds every
 # joint at the middle of its range) instead of off the wrist.
 XHAND_SCENE_TILT = -0.12  # rad, about world x
-XHAND_SCENE_QUAT = axis_angle_quat((1, 0, 0), math.pi / 2 + XHAND_SCENE_TILT)
+# The box leans harder into the fingers and starts against them: on the palm's centre
+# (the first scene) no finger reaches its sides, and random actions turned it by
+# -11..+4 deg in a second and planning through the scene itself (SIM+CEM) by 0 deg; here
+# by -35..+55 deg and 13-19 deg (docs/real_inhand.md, "The scenes' reach").
+XHAND_SCENE_TILT_BY_SHAPE = {"box": -0.25}  # rad, about world x; other shapes XHAND_SCENE_TILT
+
+
+def xhand_scene_tilt(shape):
+    return XHAND_SCENE_TILT_BY_SHAPE.get(shape, XHAND_SCENE_TILT)
+
+
+def xhand_scene_quat(shape):
+    return axis_angle_quat((1, 0, 0), math.pi / 2 + xhand_scene_tilt(shape))
+
+
 XHAND_PALM_CENTRE = (-0.005, 0.010, -0.055)  # on the palm's face (box top at y = 0.010), hand frame
 # A sphere rolls down the sloping palm into the fingers, turning its tag away from the
 # camera as it goes (46 deg over 30 mm): it starts where it comes to rest instead, found
-# by simulation (test_object_scene prints where each object rests).
-XHAND_START_ALONG_PALM = {"sphere": -0.080}  # hand z of the start, by shape; others at the palm's centre
+# by simulation (test_object_scene prints where each object rests). The box starts
+# against the half-closed fingers (above).
+XHAND_START_ALONG_PALM = {"sphere": -0.080, "box": -0.085}  # hand z of the start, by shape; others at the palm's centre
 XHAND_OBJECT_FRICTION = "1 0.01 0.0001"
 XHAND_TAG_TEXELS_PER_CELL = 16
 XHAND_FOOT_R = 0.002  # the standing cylinder's feet, m (below)
@@ -772,7 +787,8 @@ def tag_mesh(half, t):
 
 def xhand_object_scene(name, o):
     hand = xhand()
-    hand.root.quat = XHAND_SCENE_QUAT
+    quat = xhand_scene_quat(o["shape"])
+    hand.root.quat = quat
     # elliptic cones as in the MyoHand scenes: a resting object does not creep
     hand.options = 'cone="elliptic" impratio="10"'
     tex = "apriltag_%s_%d" % (o["family"], o["tag"])
@@ -789,12 +805,12 @@ def xhand_object_scene(name, o):
               '<mesh name="tag_sticker" vertex="%s" texcoord="%s" face="%s"/>' % (verts, uv, faces)]
     kinds = {"box": "box", "cylinder": "cylinder", "sphere": "sphere"}
     centre = XHAND_PALM_CENTRE[:2] + (XHAND_START_ALONG_PALM.get(o["shape"], XHAND_PALM_CENTRE[2]),)
-    palm = rotate(XHAND_SCENE_QUAT, centre)
-    up = rotate(XHAND_SCENE_QUAT, (0, 1, 0))
+    palm = rotate(quat, centre)
+    up = rotate(quat, (0, 1, 0))
     # dropped from 2 mm above the palm, level with the palm: it settles in the first second
     h = o["top"] + 0.002
     start = tuple(palm[i] + up[i] * h for i in range(3))
-    tilt = axis_angle_quat((1, 0, 0), XHAND_SCENE_TILT)
+    tilt = axis_angle_quat((1, 0, 0), xhand_scene_tilt(o["shape"]))
     tpos = (o["tag_pos"][0], o["tag_pos"][1], o["tag_pos"][2] + XHAND_TAG_THICKNESS / 2)
     world = ['<!-- the object: its frame is the tracker\'s object frame (config/tags/objects.yaml) -->',
              '<body name="object" pos="%s" quat="%s">' % (fmt(start), fmt(tilt)),

@@ -20,7 +20,7 @@
   <worldbody>
     <light pos="0 -0.6 0.8" dir="0 0.6 -0.8" directional="true"/>
     <light pos="0.6 0.3 0.8" dir="-0.6 -0.3 -0.8" directional="true" diffuse="0.4 0.4 0.4"/>
-    <body name="right_hand_link" pos="0 0 0" quat="0.748235 0.663433 0 0">
+    <body name="right_hand_link" pos="0 0 0" quat="0.789748 0.613431 0 0">
       <geom name="right_hand_link_g0" type="box" mass="0.35" contype="1024" conaffinity="0" pos="-0.005 -0.002 -0.05" size="0.045 0.012 0.05"/>
       <body name="thumb_link1" pos="0.0228 0.0095 -0.0305" quat="1 0 0 0">
         <joint name="thumb_bend" axis="0 0 1" range="0 1.832"/>
@@ -77,7 +77,7 @@
       </body>
     </body>
     <!-- the object: its frame is the tracker's object frame (config/tags/objects.yaml) -->
-    <body name="object" pos="-0.005 0.0590338 0.0301497" quat="0.998201 -0.059964 -0 -0">
+    <body name="object" pos="-0.005 0.0915115 0.0148204" quat="0.992198 -0.124675 -0 -0">
       <freejoint name="object_free"/>
       <geom name="object" type="box" size="0.025 0.025 0.025" mass="0.08" condim="4" friction="1 0.01 0.0001" contype="2048" conaffinity="2047" rgba="0.9 0.9 0.88 1"/>
       <geom name="object_tag" type="mesh" mesh="tag_sticker" material="tag" pos="0 0 0.0252" mass="1e-6" contype="0" conaffinity="0"/>
