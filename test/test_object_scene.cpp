@@ -105,7 +105,7 @@ TEST(ObjectScene, EveryObjectComesToRestInThePalmAndStays) {
                 "in the hand frame (%.1f, %.1f, %.1f) mm\n",
                 name.c_str(), 1e3 * speed, 1e3 * moved, turned * 180 / M_PI, 1e3 * in_hand.x(), 1e3 * in_hand.y(),
                 1e3 * in_hand.z());
-    // measured: at most 0.06 mm/s, then 0.19 mm and 0.33 deg in 3 s (the orange creeps most)
+    // measured: at most 0.20 mm/s (the cube, leaning on the fingers), then 0.19 mm and 0.35 deg in 3 s
     EXPECT_LT(speed, 0.001) << name;
     EXPECT_LT(moved, 0.001) << name;
     EXPECT_LT(turned, 1.5 * M_PI / 180) << name;
@@ -116,6 +116,26 @@ TEST(ObjectScene, EveryObjectComesToRestInThePalmAndStays) {
     EXPECT_GT(in_hand.z(), -0.14) << name;
     EXPECT_LT(in_hand.z(), 0.0) << name;
   }
+}
+
+// The fingers reach the cube's sides: random actions turn it both ways, by more than 15
+// deg in some trials. The first scene (the cube on the palm's centre) failed this: its
+// fingers did not reach it (4 of 200 trials past 15 deg, the largest turn 16 deg), and
+// no planner could turn it (docs/real_inhand.md, "The scenes' reach").
+TEST(ObjectScene, RandomActionsTurnTheCubeBothWays) {
+  ObjectScene s("cube");
+  const RandomActionTurns r = randomActionTurns(s, 200, 2, 1.0);
+  const auto& t = r.turns;
+  ASSERT_GT(t.size(), 150u) << "the cube kept near and upright";
+  const auto over15 = std::count_if(t.begin(), t.end(), [](double y) { return std::abs(y) > 15 * M_PI / 180; });
+  std::printf("cube: %zu / 200 kept, turns %.1f .. %.1f deg, %ld past 15 deg\n", t.size(), t.front() * 180 / M_PI,
+              t.back() * 180 / M_PI, static_cast<long>(over15));
+  // measured here: 177 kept, -34.7 .. +55.1 deg, 25 past 15 deg
+  EXPECT_GE(over15, 12);
+  EXPECT_GT(t.back(), 30 * M_PI / 180);
+  EXPECT_LT(t.front(), -15 * M_PI / 180);
+  EXPECT_THROW(randomActionTurns(s, 0, 2, 1.0), Error);
+  EXPECT_THROW(randomActionTurns(s, 10, 2, std::nan("")), Error);
 }
 
 TEST(ObjectScene, RefusesANonFinitePose) {

@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <random>
 
 #include "modex/core/action_map.h"
 #include "modex/core/error.h"
+#include "modex/core/rotation_task.h"
 
 namespace modex {
 namespace fs = std::filesystem;
@@ -181,6 +183,34 @@ bool ObjectScene::setObjectPose(const Eigen::Isometry3d& T, std::string* reason)
   for (int i = 0; i < 6; ++i) data_->qvel[object_dof_ + i] = 0;
   mj_forward(model_, data_);
   return true;
+}
+
+RandomActionTurns randomActionTurns(ObjectScene& scene, int trials, int phases, double seconds, std::uint32_t seed) {
+  if (trials < 1 || phases < 1 || !(seconds > 0 && seconds <= 10)) {
+    throw Error("random action turns: trials and phases must be >= 1 and seconds in (0, 10]");
+  }
+  const int frames = std::max(1, static_cast<int>(std::lround(seconds / phases / scene.timestep())));
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> uniform(-1, 1);
+  RandomActionTurns out;
+  out.trials = trials;
+  for (int t = 0; t < trials; ++t) {
+    scene.reset(0);
+    scene.stepFrames(50);
+    const Eigen::Isometry3d start = scene.objectPose();
+    for (int p = 0; p < phases; ++p) {
+      Eigen::VectorXd a(scene.actionDim());
+      for (int i = 0; i < a.size(); ++i) a[i] = uniform(rng);
+      scene.setAction(a);
+      scene.stepFrames(frames);
+    }
+    const Eigen::Isometry3d end = scene.objectPose();
+    const bool near = (end.translation() - start.translation()).norm() < 0.03;
+    const bool upright = end.linear().col(2).dot(start.linear().col(2)) > std::cos(25 * M_PI / 180);
+    if (near && upright) out.turns.push_back(rotationAboutOwnZ(start, end));
+  }
+  std::sort(out.turns.begin(), out.turns.end());
+  return out;
 }
 
 }  // namespace modex

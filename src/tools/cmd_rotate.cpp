@@ -2,12 +2,14 @@
 // (RotationSimDynamics, SIM+CEM): can the planner and the rotation cost turn the
 // object about its own z with a perfect model? The diagnostic beside the real loop
 // (docs/real_inhand.md), which learns its model and sees only the tracker.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 
 #include "cli_args.h"
 #include "modex/core/error.h"
+#include "modex/core/object_scene.h"
 #include "modex/core/rotation_task.h"
 #include "modex/plan/inhand_planner.h"
 #include "modex/plan/parallel.h"
@@ -69,6 +71,30 @@ int evalRotateSim(const Args& args) {
     std::fflush(stdout);
   }
   std::printf("%s: %d / %zu within 3 degrees\n", object.c_str(), solved, targets.size());
+  return 0;
+}
+
+// `modex eval rotate-reach [--object cube] [--trials 200] [--phases 2] [--seconds 1]`: how far the
+// scene lets random actions turn the object (randomActionTurns, object_scene.h). Says
+// whether the fingers reach the object at all: the scenes were placed by it.
+int evalRotateReach(const Args& args) {
+  const std::string object = args.get("object", "cube");
+  const int trials = static_cast<int>(args.number("trials", 200));
+  const int phases = static_cast<int>(args.number("phases", 2));
+  const double seconds = args.number("seconds", 1.0);
+  if (trials < 10) throw Error("--trials must be >= 10");
+  ObjectScene scene(object);
+  const RandomActionTurns r = randomActionTurns(scene, trials, phases, seconds);
+  const auto& turns = r.turns;
+  if (turns.empty()) throw Error("rotate-reach: no trial kept the " + object + " near and upright");
+  auto deg = [&](double q) { return turns[static_cast<size_t>(q * (turns.size() - 1))] * 180 / M_PI; };
+  auto over = [&](double d) {
+    return std::count_if(turns.begin(), turns.end(), [&](double y) { return std::abs(y) > d * M_PI / 180; });
+  };
+  std::printf("%s (%s): %d random actions held %.2f s each, %zu / %d trials kept near and upright\n", object.c_str(),
+              scene.path().c_str(), phases, seconds / phases, turns.size(), trials);
+  std::printf("turn about its own z, deg: min %+.1f  p10 %+.1f  p50 %+.1f  p90 %+.1f  max %+.1f;  |turn| > 5: %ld, > 15: %ld\n",
+              deg(0), deg(0.1), deg(0.5), deg(0.9), deg(1), over(5), over(15));
   return 0;
 }
 

@@ -37,6 +37,7 @@ int evalOnlineAdaptation(const Args& args);
 int evalReachUnderFaults(const Args& args);
 int evalRealtime(const Args& args);
 int evalRotateSim(const Args& args);
+int evalRotateReach(const Args& args);
 
 namespace {
 
@@ -101,6 +102,8 @@ const char* kUsage =
     "        [--horizon 7] [--position-weight 2]\n"
     "                                the XHAND rotation planned through the scene itself (SIM+CEM): what a perfect\n"
     "                                model would let the planner do (docs/real_inhand.md)\n"
+    "  eval rotate-reach [--object cube|orange|cylinder] [--trials 200] [--phases 2] [--seconds 1]\n"
+    "                                how far random actions turn the object in its scene (the scenes' reach)\n"
     "  eval adaptation [--hand myohand,shadow,allegro] [--setting quasi_static] [--broken A,B] [--fatigue 0.8,0.6,..]\n"
     "        [--fatigue-group A,B] [--finetune-samples 1000] [--eval-samples 500] [--finetune-epochs 30]\n"
     "        [--train-transitions 10000] [--epochs E] [--model F] [--seed 0] [--out docs/results]\n"
@@ -276,6 +279,7 @@ int main(int argc, char** argv) {
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "ablation") return evalAblation(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "realtime") return evalRealtime(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "rotate-sim") return evalRotateSim(args);
+    if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "rotate-reach") return evalRotateReach(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "inhand") return evalInHand(args, argv);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "adaptation") {
       if (args.get("online", "false") == "true") return evalOnlineAdaptation(args);

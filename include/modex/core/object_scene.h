@@ -82,4 +82,15 @@ class ObjectScene {
   Eigen::VectorXd action_;
 };
 
+// How far the scene lets random actions turn its object (the scenes were placed by
+// it, docs/real_inhand.md): each trial starts from the scene's rest, holds `phases`
+// random actions (uniform in [-1, 1], drawn from `seed`) for seconds / phases each, and
+// counts when the object ended within 30 mm of its start and upright (its z within
+// 25 deg). The kept trials' turns about the object's own z, radians, sorted.
+struct RandomActionTurns {
+  int trials = 0;
+  std::vector<double> turns;  // the kept trials', sorted
+};
+RandomActionTurns randomActionTurns(ObjectScene& scene, int trials, int phases, double seconds, std::uint32_t seed = 1);
+
 }  // namespace modex
