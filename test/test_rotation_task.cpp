@@ -114,6 +114,25 @@ TEST(RotationTask, StateAnglesAndTargets) {
   EXPECT_NEAR(kRotationSuccessRad, 3 * M_PI / 180, 1e-15);
 }
 
+// The planner's gate before every plan (planner_node ~rotate): a lost tag, a pose past
+// its age, a bad stamp or a non-finite pose are never planned from.
+TEST(RotationTask, OnlyAVisibleFreshFinitePoseIsPlannedFrom) {
+  const double nan = std::nan("");
+  EXPECT_EQ(trackedStateProblem(true, 0.05, 0.3, 0.5, 0.5, 0.1), "");
+  EXPECT_EQ(trackedStateProblem(true, 0.3, 0.3, 0.5, 0.5, 0.1), "") << "at the stated age: still planned from";
+  EXPECT_EQ(trackedStateProblem(true, -0.01, 0.3, 0.5, 0.5, 0.1), "") << "lockstep: an image taken after the state";
+  EXPECT_EQ(trackedStateProblem(false, 0.05, 0.3, 0.5, 0.5, 0.1), "the tag is not visible");
+  const std::string old = trackedStateProblem(true, 0.45, 0.3, 0.5, 0.5, 0.1);
+  EXPECT_NE(old.find("0.45 s old"), std::string::npos) << old;
+  EXPECT_NE(old.find("~rotate_max_pose_age 0.3 s"), std::string::npos) << old;
+  EXPECT_NE(trackedStateProblem(true, 1e9, 0.3, 0.5, 0.5, 0.1).find("old"), std::string::npos);
+  EXPECT_NE(trackedStateProblem(true, nan, 0.3, 0.5, 0.5, 0.1).find("age is not finite"), std::string::npos);
+  EXPECT_EQ(trackedStateProblem(true, 0.05, 0.3, nan, 0.5, 0.1), "the object state is not finite");
+  EXPECT_EQ(trackedStateProblem(true, 0.05, 0.3, 0.5, INFINITY, 0.1), "the object state is not finite");
+  EXPECT_EQ(trackedStateProblem(true, 0.05, 0.3, 0.5, 0.5, nan), "the object state is not finite");
+  EXPECT_EQ(trackedStateProblem(false, nan, 0.3, nan, nan, nan), "the tag is not visible") << "the first reason";
+}
+
 TEST(RotationTask, GroundTruthRotationIsAboutTheObjectsOwnAxis) {
   Eigen::Isometry3d a = Eigen::Isometry3d::Identity();
   a.linear() = (Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(-0.7, Eigen::Vector3d::UnitZ()))

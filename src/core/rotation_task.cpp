@@ -1,6 +1,7 @@
 #include "modex/core/rotation_task.h"
 
 #include <cmath>
+#include <cstdio>
 
 #include "modex/core/error.h"
 
@@ -62,6 +63,21 @@ void RotationCostConfig::validate() const {
   require(std::isfinite(position_weight) && position_weight >= 0, "position_weight must be >= 0");
   require(std::isfinite(drop_weight) && drop_weight >= 0, "drop_weight must be >= 0");
   require(std::isfinite(drop_distance) && drop_distance > 0, "drop_distance must be > 0");
+}
+
+std::string trackedStateProblem(bool visible, double age_s, double max_age_s, double u, double v, double yaw) {
+  auto text = [](double x) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.3g", x);
+    return std::string(b);
+  };
+  if (!visible) return "the tag is not visible";
+  if (!std::isfinite(age_s)) return "the object state's age is not finite (a bad stamp)";
+  if (age_s > max_age_s) {
+    return "the object state is " + text(age_s) + " s old (over ~rotate_max_pose_age " + text(max_age_s) + " s)";
+  }
+  if (!std::isfinite(u) || !std::isfinite(v) || !std::isfinite(yaw)) return "the object state is not finite";
+  return "";
 }
 
 }  // namespace modex

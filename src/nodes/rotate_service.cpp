@@ -145,15 +145,8 @@ RotateService::Seen RotateService::observe(const ros::Time& after, bool lockstep
   }
   const double age = lockstep ? (s.hand.header.stamp - s.object.header.stamp).toSec()
                               : (ros::Time::now() - s.object.header.stamp).toSec();
-  if (!s.object.visible) {
-    s.why = "the tag is not visible";
-  } else if (age > max_age) {
-    s.why = "the object state is " + number(age) + " s old (over ~rotate_max_pose_age " + number(max_age) + " s)";
-  } else if (!std::isfinite(s.object.u) || !std::isfinite(s.object.v) || !std::isfinite(s.object.yaw)) {
-    s.why = "the object state is not finite";
-  } else {
-    s.fresh = true;
-  }
+  s.why = trackedStateProblem(s.object.visible, age, max_age, s.object.u, s.object.v, s.object.yaw);
+  s.fresh = s.why.empty();
   return s;
 }
 

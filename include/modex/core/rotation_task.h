@@ -32,6 +32,13 @@ double rotationAboutOwnZ(const Eigen::Isometry3d& from, const Eigen::Isometry3d&
 // value and the range) when not finite or outside [0, pi).
 void checkRotationTarget(double rotation_rad);
 
+// Whether a tracked object state may be planned from: "" when it may, otherwise why
+// not (the planner then holds, sends nothing, and says this): the tag not visible,
+// the pose older than `max_age_s` (a stale pose is never acted on), or a non-finite
+// pose or age. `age_s`: the state's age when the plan would start (real time: now
+// minus its stamp; lockstep: the hand state's stamp minus its stamp).
+std::string trackedStateProblem(bool visible, double age_s, double max_age_s, double u, double v, double yaw);
+
 // Cost weights of the rotation planner: sum_t gamma^t [w_r (1 - cos(yaw_t - goal))
 // + w_p |uv_t - uv_0| + w_d 1(|uv_t - uv_0| > drop_distance)]: turn the object,
 // keep it where it was in the image (in the hand), never push it out.
