@@ -132,6 +132,48 @@ TEST(Trainer, ResumingAfterAnInterruptionGivesTheSameModel) {
   for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::allclose(a[i], b[i], 1e-5, 1e-6)) << "parameter " << i;
 }
 
+// Two threads split each batch (the trainer's data-parallel step): the same
+// statistics as one thread, so the same training up to float rounding, for the
+// multi-step forward loss and the inverse L1 loss; a resume may change the threads.
+TEST(Trainer, TwoThreadsTrainTheSameModelAsOne) {
+  const TransitionSet data = linearSystem(60, 4);
+  for (const ModelKind kind : {ModelKind::kForward, ModelKind::kInverse}) {
+    TrainConfig cfg;
+    cfg.kind = kind;
+    cfg.hidden = {32, 32};
+    cfg.epochs = 4;
+    cfg.horizon = 5;
+    cfg.batch_size = 37;  // shares of 19 and 18, the last batch smaller
+    cfg.learning_rate = 1e-3;
+    cfg.early_stop_patience = 100;
+    const TrainResult one = train(data, cfg);
+    cfg.threads = 2;
+    const TrainResult two = train(data, cfg);
+    ASSERT_EQ(one.history.size(), two.history.size());
+    for (size_t i = 0; i < one.history.size(); ++i) {
+      EXPECT_NEAR(two.history[i].train_loss, one.history[i].train_loss, 1e-4 * one.history[i].train_loss) << i;
+      EXPECT_NEAR(two.history[i].validation_loss, one.history[i].validation_loss, 1e-4 * one.history[i].validation_loss)
+          << i;
+    }
+    EXPECT_LT(one.history.back().validation_loss, one.history.front().validation_loss) << "it trains";
+    auto a = one.net->parameters(), b = two.net->parameters();
+    for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::allclose(a[i], b[i], 1e-3, 1e-5)) << "parameter " << i;
+  }
+  // a checkpoint written at one thread resumes at two
+  const fs::path dir = tempDir();
+  TrainConfig cfg;
+  cfg.hidden = {32};
+  cfg.epochs = 4;
+  cfg.learning_rate = 1e-3;
+  cfg.early_stop_patience = 100;
+  cfg.checkpoint_path = (dir / "threads.checkpoint").string();
+  train(data, cfg, {}, [](const EpochReport& r) { return r.epoch < 2; });
+  cfg.threads = 2;
+  const TrainResult resumed = train(data, cfg);
+  EXPECT_EQ(resumed.resumed_from_epoch, 2);
+  EXPECT_EQ(resumed.epochs_run, 4);
+}
+
 TEST(Trainer, TheEtaIsTheRemainingEpochsAtTheRateSoFar) {
   // A user plans around the ETA: at epoch k of E it is elapsed / k x (E - k), never elapsed x (E - k).
   const TransitionSet data = linearSystem(60, 4);

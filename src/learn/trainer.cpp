@@ -6,9 +6,11 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <memory>
 #include <numeric>
 #include <random>
 #include <sstream>
+#include <thread>
 
 #include "modex/core/error.h"
 #include "adam_io.h"
@@ -209,13 +211,97 @@ void setLearningRate(torch::optim::Adam& opt, double lr) {
 // What must match for a checkpoint to belong to this training.
 nlohmann::json fingerprint(const TransitionSet& d, const TrainConfig& c, bool fine_tune) {
   nlohmann::json j = c.toJson();
-  j.erase("epochs");  // more epochs on resume is fine
+  j.erase("epochs");   // more epochs on resume is fine
+  j.erase("threads");  // the same statistics on any thread count (DataParallelStep)
   j["hand"] = d.hand;
   j["setting"] = settingName(d.setting);
   j["transitions"] = d.size();
   j["fine_tune"] = fine_tune;
   return j;
 }
+
+// One optimiser step on a batch split across threads: each thread runs the loss and
+// its backward pass on its share of the batch with a replica of the network (the
+// calling thread with the network itself), the replicas' gradients are added into the
+// network's, then one Adam step and the replicas take the new weights. Each share's
+// loss is weighted by its size, so the summed gradient is the whole batch's mean
+// gradient: the same statistics as one thread (up to float rounding), ~T times the
+// arithmetic at once. Measured faster than torch's intra-op threads, whose GEMMs on
+// 64-window batches are too small to split (docs/benchmarks.md, "Training").
+class DataParallelStep {
+ public:
+  DataParallelStep(Mlp& net, int threads) : net_(net) {
+    auto& layers = net->layers;
+    const int64_t inputs = layers[0]->as<torch::nn::Linear>()->weight.size(1);
+    std::vector<int> hidden;
+    for (size_t i = 0; i + 1 < layers->size(); ++i) {
+      hidden.push_back(static_cast<int>(layers[i]->as<torch::nn::Linear>()->weight.size(0)));
+    }
+    const int64_t outputs = layers[layers->size() - 1]->as<torch::nn::Linear>()->weight.size(0);
+    for (int k = 1; k < threads; ++k) replicas_.push_back(Mlp(static_cast<int>(inputs), hidden, static_cast<int>(outputs)));
+    syncReplicas();
+  }
+
+  // The batch's mean loss after the step; `loss_of` computes a share's mean loss.
+  double step(torch::optim::Adam& opt, const torch::Tensor& idx,
+              const std::function<torch::Tensor(Mlp&, const torch::Tensor&)>& loss_of) {
+    const int64_t n = idx.size(0);
+    const int64_t shares = std::min<int64_t>(static_cast<int64_t>(replicas_.size()) + 1, n);
+    const int64_t per = (n + shares - 1) / shares;
+    std::vector<double> losses(shares, 0.0);
+    std::vector<std::exception_ptr> errors(shares);
+    auto run = [&](int64_t k) {
+      try {
+        Mlp& m = k == 0 ? net_ : replicas_[k - 1];
+        const torch::Tensor part = idx.slice(0, k * per, std::min(n, (k + 1) * per));
+        if (part.size(0) == 0) return;
+        const double w = static_cast<double>(part.size(0)) / static_cast<double>(n);
+        torch::Tensor loss = loss_of(m, part);
+        (loss * w).backward();
+        losses[k] = loss.item<double>() * w;
+      } catch (...) {
+        errors[k] = std::current_exception();
+      }
+    };
+    opt.zero_grad();
+    for (auto& r : replicas_) r->zero_grad();
+    std::vector<std::thread> workers;
+    for (int64_t k = 1; k < shares; ++k) workers.emplace_back(run, k);
+    run(0);
+    for (auto& w : workers) w.join();
+    for (auto& e : errors) {
+      if (e) std::rethrow_exception(e);
+    }
+    {
+      torch::NoGradGuard no_grad;
+      auto params = net_->parameters();
+      for (int64_t k = 1; k < shares; ++k) {
+        auto theirs = replicas_[k - 1]->parameters();
+        for (size_t i = 0; i < params.size(); ++i) {
+          if (theirs[i].grad().defined()) params[i].mutable_grad().add_(theirs[i].grad());
+        }
+      }
+    }
+    opt.step();
+    syncReplicas();
+    double sum = 0;
+    for (double l : losses) sum += l;
+    return sum;
+  }
+
+ private:
+  void syncReplicas() {
+    torch::NoGradGuard no_grad;
+    auto mine = net_->parameters();
+    for (auto& r : replicas_) {
+      auto theirs = r->parameters();
+      for (size_t i = 0; i < mine.size(); ++i) theirs[i].copy_(mine[i]);
+    }
+  }
+
+  Mlp& net_;
+  std::vector<Mlp> replicas_;
+};
 
 struct LoopState {
   int epoch = 0;
@@ -300,10 +386,12 @@ TrainResult runTraining(Mlp net, ModelInfo info, const TransitionSet& all, const
   }
   sortByEpisodeStep(&train_set);
   sortByEpisodeStep(&val_set);
-  torch::set_num_threads(cfg.threads);
+  // cfg.threads are the batch's shares (DataParallelStep), each on one core: torch's own
+  // intra-op threads stay at 1, and so do OpenBLAS's (threads of their own on top
+  // oversubscribe the cores: MyoHand sequential at 2 intra-op threads, 1,467 windows/s
+  // against 5,409 pinned)
+  torch::set_num_threads(1);
   if (cfg.threads > 1) {
-    // torch's threads each call OpenBLAS: OpenBLAS threads of its own on top oversubscribe
-    // the cores (MyoHand sequential at 2 threads: 1,467 windows/s against 5,409 pinned)
     using SetThreads = void (*)(int);
     if (auto set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set(1);
   }
@@ -338,6 +426,11 @@ TrainResult runTraining(Mlp net, ModelInfo info, const TransitionSet& all, const
     fs::remove(cfg.checkpoint_path);
   }
 
+  std::unique_ptr<DataParallelStep> parallel;
+  if (cfg.threads > 1) parallel = std::make_unique<DataParallelStep>(net, cfg.threads);
+  const auto loss_of = [&](Mlp& m, const torch::Tensor& part) {
+    return batchLoss(m, cfg.kind, tr, part, horizon, cfg.discount);
+  };
   const auto t0 = std::chrono::steady_clock::now();
   const int64_t n = tr.starts.size(0);
   std::vector<int64_t> order(n);
@@ -354,6 +447,10 @@ TrainResult runTraining(Mlp net, ModelInfo info, const TransitionSet& all, const
     double loss_sum = 0;
     for (int64_t b = 0; b < n; b += cfg.batch_size) {
       const torch::Tensor idx = perm.slice(0, b, std::min(n, b + cfg.batch_size));
+      if (parallel) {
+        loss_sum += parallel->step(opt, idx, loss_of) * idx.size(0);
+        continue;
+      }
       opt.zero_grad();
       torch::Tensor loss = batchLoss(net, cfg.kind, tr, idx, horizon, cfg.discount);
       loss.backward();

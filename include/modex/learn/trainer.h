@@ -26,7 +26,7 @@ struct TrainConfig {
   double plateau_factor = 0.8;
   int early_stop_patience = 10; // epochs without a better validation loss
   std::uint64_t seed = 0;
-  int threads = 1;              // torch intra-op threads
+  int threads = 1;              // each batch split across this many threads (one core each), same statistics
   std::string checkpoint_path;  // empty: no checkpoints
   bool resume = true;           // continue from checkpoint_path if it is there
 
