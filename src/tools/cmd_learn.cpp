@@ -8,6 +8,7 @@
 #include "cli_args.h"
 #include "study_cells.h"
 #include "python_reference.h"
+#include "modex/plan/parallel.h"
 #include "modex/core/explore.h"
 #include "modex/learn/trainer.h"
 #include "modex/ros/transition_bag.h"
@@ -100,6 +101,8 @@ int train(const Args& args) {
                 reports[i].recovered ? " -- " : "", reports[i].note.c_str());
   }
   learn::TrainConfig cfg = trainConfigFrom(args, data.setting);
+  // a training on its own: every core (the batch split across them, the same statistics)
+  if (!args.options.count("threads")) cfg.threads = plan::hardwareThreads();
   cfg.checkpoint_path = args.get("checkpoint", out + ".checkpoint");
   std::printf("train %s model: hand=%s setting=%s transitions=%zu hidden=%s epochs=%d\n",
               learn::modelKindName(cfg.kind).c_str(), data.hand.c_str(), settingName(data.setting).c_str(),

@@ -52,7 +52,7 @@ const char* kUsage =
     "                                random exploration, written as a bag of modex/Transition\n"
     "  train --bags a.bag[,b.bag] --out model.modex [--kind forward|inverse] [--epochs N] [--hidden 256,256,256,256]\n"
     "        [--lr 1e-4] [--batch 64] [--horizon S] [--discount 0.95] [--validation 0.1] [--patience 10]\n"
-    "        [--seed K] [--threads T] [--checkpoint path] [--resume false] [--recover true]\n"
+    "        [--seed K] [--threads all cores] [--checkpoint path] [--resume false] [--recover true]\n"
     "                                train a forward or inverse model; resumes from its checkpoint\n"
     "  train inhand --data run/data.transitions [--method ours|ours_end2end|pddm|pddm_msl] [--hand-model H]\n"
     "        [--task reorient8] [--epochs 30] [--lr 1e-4] [--residual true] [--seed 0] [--threads 1] [--out F]\n"
