@@ -1186,7 +1186,8 @@ TEST(XhandEmulator, HoldsAnObjectSceneAndKnowsTheObjectsPose) {
   Emulator holding(d, 0);
   EXPECT_EQ(holding.jointPositions().size(), 12u);
   ASSERT_TRUE(holding.objectPose(&T));
-  // the cube starts above the palm of the upturned hand (models/xhand/scene_cube.xml)
-  EXPECT_GT(T.translation().z(), 0.02);
-  EXPECT_NEAR(T.translation().y(), 0.059, 0.005);
+  // the cube starts above the palm of the upturned hand, against its half-closed fingers
+  // (models/xhand/scene_cube.xml: world y along the fingers, z up)
+  EXPECT_GT(T.translation().z(), 0.01);
+  EXPECT_NEAR(T.translation().y(), 0.0915, 0.005);
 }
