@@ -193,7 +193,6 @@ RandomActionTurns randomActionTurns(ObjectScene& scene, int trials, int phases, 
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> uniform(-1, 1);
   RandomActionTurns out;
-  out.trials = trials;
   for (int t = 0; t < trials; ++t) {
     scene.reset(0);
     scene.stepFrames(50);

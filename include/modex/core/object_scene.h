@@ -88,7 +88,6 @@ class ObjectScene {
 // counts when the object ended within 30 mm of its start and upright (its z within
 // 25 deg). The kept trials' turns about the object's own z, radians, sorted.
 struct RandomActionTurns {
-  int trials = 0;
   std::vector<double> turns;  // the kept trials', sorted
 };
 RandomActionTurns randomActionTurns(ObjectScene& scene, int trials, int phases, double seconds, std::uint32_t seed = 1);
