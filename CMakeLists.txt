@@ -165,7 +165,7 @@ add_executable(modex_cli src/tools/modex_cli.cpp src/tools/bench_sim.cpp src/too
   src/tools/cmd_realtime.cpp src/tools/cmd_rotate.cpp
   src/tools/cmd_plan.cpp src/tools/cmd_eval.cpp src/tools/cmd_gesture.cpp src/tools/cmd_rl.cpp)
 set_target_properties(modex_cli PROPERTIES OUTPUT_NAME modex)
-target_link_libraries(modex_cli modex_ros modex_plan modex_rl modex_gesture)
+target_link_libraries(modex_cli modex_ros modex_plan modex_rl modex_gesture modex_render)
 
 foreach(node sim_hand_node random_driver_node explorer_node transition_markers_node)
   add_executable(${node} src/nodes/${node}.cpp)

@@ -34,6 +34,8 @@
   <arg name="object_epochs" default="30"/>
   <arg name="method" default="ours"/>
   <arg name="samples" default="300"/>
+  <!-- CEM keeps its last plan, shifted (false: mean 0, variance 1 every step, as the authors' in-hand CEM) -->
+  <arg name="warm_start" default="true"/>
   <arg name="threads" default="1"/>
   <arg name="seed" default="0"/>
   <arg name="noise_sigma" default="0"/>
@@ -87,6 +89,7 @@
     <param name="setting" value="sequential"/>
     <param name="rotate_object" value="$(arg object)"/>
     <param name="rotate_samples" value="$(arg samples)"/>
+    <param name="rotate_warm_start" value="$(arg warm_start)"/>
     <param name="rotate_threads" value="$(arg threads)"/>
     <param name="rotate_model" value="$(arg rotate_model)"/>
   </node>

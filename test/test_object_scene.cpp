@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <random>
 
 #include "modex/core/error.h"
 #include "modex/core/object_scene.h"
@@ -136,6 +137,54 @@ TEST(ObjectScene, RandomActionsTurnTheCubeBothWays) {
   EXPECT_LT(t.front(), -15 * M_PI / 180);
   EXPECT_THROW(randomActionTurns(s, 0, 2, 1.0), Error);
   EXPECT_THROW(randomActionTurns(s, 10, 2, std::nan("")), Error);
+}
+
+// tagInSight (geometry: rays from the camera's eye) says what the rendered image and
+// the tracker say: seen at rest, hidden tag-down and under a curled finger, and the
+// same verdict as the tracker over states reached by random actions.
+TEST(ObjectScene, TagInSightAgreesWithTheTracker) {
+  const vision::TrackerConfig cfg = vision::loadTrackerConfig(kTags);
+  ObjectScene s("cube");
+  settle(s, 1.0);
+  Rendering r(s);
+  vision::TagTracker tracker(cfg);
+  const Eigen::Vector3d eye = render::Placement{}.eye;
+  auto tracked = [&](const mjData* d) {
+    mj_copyData(r.data, r.model, d);
+    mj_forward(r.model, r.data);
+    return !tracker.process(r.camera->renderGrey(r.data), cameraModel()).poses.empty();
+  };
+  ASSERT_TRUE(tracked(s.mjdata()));
+  EXPECT_TRUE(s.tagInSight(s.mjdata(), eye));
+  // a finger curled over the top, posed in a copy (as FingerOverTheTagHidesIt)
+  mjData* curled = mj_makeData(s.mj());
+  mj_copyData(curled, s.mj(), s.mjdata());
+  for (const char* j : {"mid_1", "mid_2"}) curled->qpos[s.mj()->jnt_qposadr[mj_name2id(s.mj(), mjOBJ_JOINT, j)]] = 1.57;
+  mj_forward(s.mj(), curled);
+  EXPECT_FALSE(tracked(curled));
+  EXPECT_FALSE(s.tagInSight(curled, eye));
+  mj_deleteData(curled);
+  // random actions, 0.3 s each, from the rest: the two verdicts state by state
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1, 1);
+  int agree = 0, seen = 0, states = 0;
+  for (int episode = 0; episode < 6; ++episode) {
+    s.reset(episode);
+    settle(s, 0.5);
+    for (int k = 0; k < 10; ++k, ++states) {
+      Eigen::VectorXd a(s.actionDim());
+      for (int i = 0; i < a.size(); ++i) a[i] = u(rng);
+      ASSERT_TRUE(s.setAction(a));
+      settle(s, 0.3);
+      const bool by_rays = s.tagInSight(s.mjdata(), eye), by_tracker = tracked(s.mjdata());
+      agree += by_rays == by_tracker;
+      seen += by_tracker;
+    }
+  }
+  std::printf("tag in sight: rays and tracker agree on %d of %d states (tracker saw it in %d)\n", agree, states, seen);
+  EXPECT_GE(agree, states * 9 / 10);  // measured 57 of 60
+  EXPECT_GT(seen, 0);
+  EXPECT_LT(seen, states);  // random actions hide it sometimes: both verdicts were tested
 }
 
 TEST(ObjectScene, RefusesANonFinitePose) {

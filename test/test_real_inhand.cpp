@@ -230,6 +230,12 @@ TEST_F(RotateThroughRos, ExplorationDataTrainTheModelsAndALostTagMakesThePlanner
   ASSERT_TRUE(o.response.success) << o.response.message;
 
   ros::param::set("/planner/rotate_model", o.request.output);
+  ros::param::set("/planner/rotate_variance", -1.0);  // CEM's initial variance must be in (0, 4]
+  const auto bad = rotate(0.6, 8, false, 3);
+  EXPECT_FALSE(bad.success);
+  EXPECT_NE(bad.message.find("~rotate_variance"), std::string::npos) << bad.message;
+  EXPECT_EQ(bad.steps, 0);
+  ros::param::del("/planner/rotate_variance");
   reset(10);
   clear();
   const auto planned = rotate(0.6, 8, false, 3);

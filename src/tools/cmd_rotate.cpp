@@ -13,6 +13,7 @@
 #include "modex/core/rotation_task.h"
 #include "modex/plan/inhand_planner.h"
 #include "modex/plan/parallel.h"
+#include "modex/render/scene_camera.h"
 
 namespace modex::cli {
 
@@ -33,14 +34,23 @@ int evalRotateSim(const Args& args) {
   plan::PlannerConfig cfg = plan::inhandPlannerConfig();
   cfg.samples = samples;
   cfg.horizon = static_cast<int>(args.number("horizon", cfg.horizon));
+  cfg.iterations = static_cast<int>(args.number("iterations", cfg.iterations));
+  cfg.initial_variance = args.number("variance", cfg.initial_variance);
+  const std::string warm = args.get("warm-start", cfg.warm_start ? "true" : "false");
+  if (warm != "true" && warm != "false") throw Error("--warm-start must be true or false, not '" + warm + "'");
+  cfg.warm_start = warm == "true";
+  cfg.validate(plan::Method::kFmCem);
   RotationCostConfig cost_cfg;
   cost_cfg.position_weight = args.number("position-weight", cost_cfg.position_weight);
   cost_cfg.validate();
   auto dyn = std::make_unique<plan::RotationSimDynamics>(&scene, 50, threads);
   plan::RotationSimDynamics* sim = dyn.get();
   plan::InHandMpc mpc(std::move(dyn), cfg);
-  std::printf("rotation SIM+CEM, %s: CEM %d x %d x %d on %d thread(s), position weight %.2f, %d steps (%.1f s) a target\n",
-              object.c_str(), samples, cfg.horizon, cfg.iterations, threads, cost_cfg.position_weight, steps, 0.1 * steps);
+  std::printf(
+      "rotation SIM+CEM, %s: CEM %d x %d x %d on %d thread(s), variance %.2f, warm start %s, position weight %.2f, "
+      "%d steps (%.1f s) a target\n",
+      object.c_str(), samples, cfg.horizon, cfg.iterations, threads, cfg.initial_variance, warm.c_str(),
+      cost_cfg.position_weight, steps, 0.1 * steps);
   int solved = 0;
   for (size_t k = 0; k < targets.size(); ++k) {
     scene.reset(k);
@@ -48,10 +58,11 @@ int evalRotateSim(const Args& args) {
     const Eigen::Isometry3d start = scene.objectPose();
     sim->setStart(start);
     plan::RotationCost cost(targets[k], 0.5, 0.5, cost_cfg);
-    mpc.reseed(k);
+    mpc.reseed(k);  // and forgets the last target's plan
     const auto t0 = std::chrono::steady_clock::now();
     double turned = 0, best = 1e9;
-    int used = 0;
+    int used = 0, hidden = 0;  // steps that ended with the tag out of the default camera's sight
+    const Eigen::Vector3d eye = render::Placement().eye;
     for (; used < steps; ++used) {
       const Eigen::VectorXd s = sim->stateOf(scene.mjdata());
       turned = rotationAboutOwnZ(start, scene.objectPose());
@@ -60,14 +71,17 @@ int evalRotateSim(const Args& args) {
       const Eigen::VectorXd a = mpc.act(s, cost);
       scene.setAction(a);
       scene.stepFrames(50);
+      hidden += !scene.tagInSight(scene.mjdata(), eye);
     }
     turned = rotationAboutOwnZ(start, scene.objectPose());
     const bool ok = std::abs(angleDifference(turned, targets[k])) <= kRotationSuccessRad;
     solved += ok;
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::printf("target %5.1f deg: turned %6.1f deg after %d steps (closest %.1f deg off), %s, %.1f s a step\n",
-                targets[k] * 180 / M_PI, turned * 180 / M_PI, used, best * 180 / M_PI, ok ? "solved" : "missed",
-                secs / std::max(1, used));
+    std::printf(
+        "target %5.1f deg: turned %6.1f deg after %d steps (closest %.1f deg off), %s, tag out of sight after %d of "
+        "them, %.1f s a step\n",
+        targets[k] * 180 / M_PI, turned * 180 / M_PI, used, best * 180 / M_PI, ok ? "solved" : "missed", hidden,
+        secs / std::max(1, used));
     std::fflush(stdout);
   }
   std::printf("%s: %d / %zu within 3 degrees\n", object.c_str(), solved, targets.size());
