@@ -1,6 +1,8 @@
 // In-hand learning and planning (issue 14): the four models, their files, the
 // fast rollout, the cost, the MPC and the online loop, on small data.
 #include <gtest/gtest.h>
+
+#include <cstdlib>
 #include <unistd.h>
 
 #include <filesystem>
@@ -86,6 +88,37 @@ std::shared_ptr<learn::LearnedInHandModel> trainedModel(InHandMethod m, const fs
 }
 
 }  // namespace
+
+// `modex model info` reads what a file is before loading it: an in-hand model's task,
+// method and layout; a forward model's kind; anything else refused, naming its type.
+TEST(InHandLearn, ModelInfoTellsAnInHandModelFromAHandModel) {
+  const fs::path dir = fs::temp_directory_path() / ("modex_info_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const fs::path inhand = dir / "pddm.modex", out = dir / "info.txt";
+  trainedModel(InHandMethod::kPddm, inhand);
+  auto info = [&](const fs::path& file) {
+    const int rc = std::system((std::string(MODEX_CLI) + " model info " + file.string() + " > " + out.string() + " 2>&1").c_str());
+    std::ifstream in(out);
+    return std::make_pair(rc, std::string((std::istreambuf_iterator<char>(in)), {}));
+  };
+  const auto [rc, text] = info(inhand);
+  EXPECT_EQ(rc, 0) << text;
+  for (const char* words : {"\"inhand_model\"", "\"reorient8\"", "\"pddm\"", "\"myohand\""}) {
+    EXPECT_NE(text.find(words), std::string::npos) << words << " in " << text;
+  }
+  EXPECT_EQ(text.find("state_mean"), std::string::npos) << "the normalisers are left out";
+  const fs::path hand = dir / "hand.modex";
+  learn::InternalModel h = handModel();
+  learn::saveModel(hand.string(), h.info(), h.net());
+  const auto [hand_rc, hand_text] = info(hand);
+  EXPECT_EQ(hand_rc, 0) << hand_text;
+  EXPECT_NE(hand_text.find("\"forward\""), std::string::npos) << hand_text;
+  std::ofstream(dir / "junk.modex") << "not a model file";
+  const auto [junk_rc, junk_text] = info(dir / "junk.modex");
+  EXPECT_NE(junk_rc, 0);
+  EXPECT_NE(junk_text.find("junk.modex"), std::string::npos) << junk_text;
+  fs::remove_all(dir);
+}
 
 TEST(InHandLearn, RandomEpisodesAreInHandData) {
   const TransitionSet& d = randomData();

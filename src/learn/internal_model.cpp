@@ -267,7 +267,7 @@ InternalModel loadModel(const std::string& path) {
   nlohmann::json header;
   std::string blob;
   readContainer(path, &header, &blob);
-  if (header.value("type", "") != "model") throw Error(path + " is a " + header.value("type", "?") + " file, not a model");
+  if (header.value("type", "") != "model") throw Error(path + " is a file of type '" + header.value("type", "?") + "', not a model");
   ModelInfo info = ModelInfo::fromJson(header, path);
   Mlp net(info.inputs(), info.hidden, info.outputs());
   try {

@@ -408,12 +408,41 @@ int benchInHandPlan(const Args& args, double) {
   return 0;
 }
 
+// The model at work: MPC episodes as the study's (paper's planner and cost), seeds fixed so
+// that two models (or two planners) meet the same variants, goals and poses.
+int runInHandEpisodes(std::shared_ptr<learn::LearnedInHandModel> model, const plan::PlannerConfig& pc,
+                      const std::string& task, std::uint64_t seed, int threads, int episodes) {
+  std::printf("MPC: CEM %d samples x horizon %d x %d iterations, %s\n", pc.samples, pc.horizon, pc.iterations,
+              pc.warm_start ? "warm-started" : "from mean 0 every step (the authors')");
+  plan::InHandMpc mpc(model, pc, {}, threads);
+  InHandOptions options;
+  InHandEnv env(task, options);
+  int solved = 0, dropped = 0;
+  double cos_sum = 0, reward_sum = 0;
+  std::vector<double> plan_ms;
+  for (int e = 0; e < episodes; ++e) {
+    mpc.reseed(seed * 1000 + e);
+    const plan::InHandEpisode ep = plan::runInHandEpisode(env, &mpc, 900001 + seed * 1000 + e, e);
+    solved += ep.solved, dropped += ep.dropped;
+    cos_sum += ep.final_cos, reward_sum += ep.reward;
+    plan_ms.push_back(ep.plan_ms);
+    std::printf("  episode %d: %s, final cos %.3f, reward %.2f\n", e, ep.solved ? "solved" : ep.dropped ? "dropped" : "-",
+                ep.final_cos, ep.reward);
+    std::fflush(stdout);
+  }
+  std::printf("MPC episodes: success %d / %d, dropped %d, mean final cos %.3f, mean reward %.2f, %.0f ms per plan step\n",
+              solved, episodes, dropped, cos_sum / episodes, reward_sum / episodes, medianOf(plan_ms));
+  return 0;
+}
+
 // `modex train inhand`: an in-hand model trained offline on recorded in-hand transitions
 // (a study run's data.transitions), with its held-out errors beside those of "nothing
 // moves" (next = current), one step and open loop over the planner's 7 steps.
 int trainInHand(const Args& args) {
   const std::string data_path = args.get("data", "");
-  if (data_path.empty()) throw Error("train inhand: --data FILE (in-hand transitions, e.g. a run's data.transitions)");
+  if (data_path.empty() && args.get("model", "").empty()) {
+    throw Error("train inhand: --data FILE (in-hand transitions, e.g. a run's data.transitions), or --model F --episodes N");
+  }
   const learn::InHandMethod method = learn::parseInHandMethod(args.get("method", "ours"));
   const std::string task = args.get("task", "reorient8");
   const std::uint64_t seed = static_cast<std::uint64_t>(args.number("seed", 0));
@@ -428,7 +457,16 @@ int trainInHand(const Args& args) {
   pc.samples = static_cast<int>(args.number("samples", pc.samples));
   pc.horizon = static_cast<int>(args.number("horizon", pc.horizon));
   pc.iterations = static_cast<int>(args.number("iterations", pc.iterations));
+  pc.warm_start = flag(args, "warm-start", pc.warm_start);
   pc.validate(plan::Method::kFmCem);  // ranges named in its errors
+  const int episodes = static_cast<int>(args.number("episodes", 0));
+  const std::string given = args.get("model", "");
+  if (!given.empty()) {  // no training: the episodes with a model file as it is
+    if (episodes <= 0) throw Error("train inhand --model: give --episodes N (the model is only run, not trained)");
+    auto model = std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(given));
+    if (model->info.task != task) throw Error("train inhand --model: " + given + " is a model of " + model->info.task + ", not of --task " + task);
+    return runInHandEpisodes(model, pc, task, seed, tc.threads, episodes);
+  }
   const TransitionSet data = plan::loadTransitions(data_path);
   std::unique_ptr<learn::InternalModel> hand;
   if (learn::isFactorized(method)) {
@@ -449,40 +487,18 @@ int trainInHand(const Args& args) {
               1000 * r.validation_object_mae_m, 1000 * r.static_object_mae_m, r.validation_axis_mae, r.static_axis_mae,
               r.validation_axis_mae_h7, r.static_axis_mae_h7, r.validation_loss, r.seconds);
   const std::string out = args.get("out", "");
-  const int episodes = static_cast<int>(args.number("episodes", 0));
   if (!out.empty()) {
     learner.saveModel(out);
     std::printf("train inhand: model written to %s\n", out.c_str());
   }
   if (episodes <= 0) return 0;
-  // The model at work: MPC episodes as the study's (paper's planner and cost), seeds fixed so
-  // that two models meet the same variants, goals and poses. Loaded from its file, as the
-  // planner always is (a temporary one when --out is not given).
+  // loaded from its file, as the planner always is (a temporary one when --out is not given)
   const std::string file =
       out.empty() ? (fs::temp_directory_path() / ("modex_inhand_" + std::to_string(::getpid()) + ".modex")).string() : out;
   if (out.empty()) learner.saveModel(file);
   auto model = std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(file));
   if (out.empty()) fs::remove(file);
-  std::printf("MPC: CEM %d samples x horizon %d x %d iterations\n", pc.samples, pc.horizon, pc.iterations);
-  plan::InHandMpc mpc(model, pc, {}, tc.threads);
-  InHandOptions options;
-  InHandEnv env(task, options);
-  int solved = 0, dropped = 0;
-  double cos_sum = 0, reward_sum = 0;
-  std::vector<double> plan_ms;
-  for (int e = 0; e < episodes; ++e) {
-    mpc.reseed(seed * 1000 + e);
-    const plan::InHandEpisode ep = plan::runInHandEpisode(env, &mpc, 900001 + seed * 1000 + e, e);
-    solved += ep.solved, dropped += ep.dropped;
-    cos_sum += ep.final_cos, reward_sum += ep.reward;
-    plan_ms.push_back(ep.plan_ms);
-    std::printf("  episode %d: %s, final cos %.3f, reward %.2f\n", e, ep.solved ? "solved" : ep.dropped ? "dropped" : "-",
-                ep.final_cos, ep.reward);
-    std::fflush(stdout);
-  }
-  std::printf("MPC episodes: success %d / %d, dropped %d, mean final cos %.3f, mean reward %.2f, %.0f ms per plan step\n",
-              solved, episodes, dropped, cos_sum / episodes, reward_sum / episodes, medianOf(plan_ms));
-  return 0;
+  return runInHandEpisodes(model, pc, task, seed, tc.threads, episodes);
 }
 
 }  // namespace modex::cli

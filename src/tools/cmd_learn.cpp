@@ -10,6 +10,7 @@
 #include "python_reference.h"
 #include "modex/plan/parallel.h"
 #include "modex/core/explore.h"
+#include "modex/learn/inhand_model.h"
 #include "modex/learn/trainer.h"
 #include "modex/ros/transition_bag.h"
 
@@ -123,8 +124,21 @@ int train(const Args& args) {
 
 int model(const Args& args) {
   if (args.words.size() < 3 || args.words[1] != "info") throw Error("usage: modex model info <file>");
-  learn::InternalModel m = learn::loadModel(args.words[2]);
-  std::printf("%s\n", m.info().toJson().dump(2).c_str());
+  const std::string& path = args.words[2];
+  nlohmann::json header;
+  std::string blob;
+  learn::readContainer(path, &header, &blob);  // which kind of file, before loading it as that kind
+  nlohmann::json info;
+  if (header.value("type", "") == "inhand_model") {
+    info = learn::loadLearnedInHandModel(path).info.toJson();
+    info["type"] = "inhand_model";
+  } else {
+    info = learn::loadModel(path).info().toJson();  // refuses any other kind, naming it
+  }
+  for (const char* bulky : {"state_mean", "state_std"}) {  // per-dimension normalisers: not what a reader wants
+    if (info.contains(bulky)) info.erase(bulky);
+  }
+  std::printf("%s\n", info.dump(2).c_str());
   return 0;
 }
 
