@@ -34,8 +34,9 @@
   <arg name="object_epochs" default="30"/>
   <arg name="method" default="ours"/>
   <arg name="samples" default="300"/>
-  <!-- CEM keeps its last plan, shifted (false: mean 0, variance 1 every step, as the authors' in-hand CEM) -->
-  <arg name="warm_start" default="true"/>
+  <!-- true: CEM keeps its last plan, shifted (the default: mean 0, variance 1 every step, as the
+       authors' in-hand CEM; docs/real_inhand.md compares the two) -->
+  <arg name="warm_start" default="false"/>
   <arg name="threads" default="1"/>
   <arg name="seed" default="0"/>
   <arg name="noise_sigma" default="0"/>

@@ -94,8 +94,9 @@ plan::InHandMpc& RotateService::mpc() {
                   model->info.task + "); the rotation needs one over the XHAND's joints and the tracker's object state");
     }
     // 10 Hz on one core (docs/real_inhand.md): fewer samples than the simulated tasks' 1,000;
-    // warm-started, since replanning from mean 0 every step never turned the cube past 20 deg
-    const plan::PlannerConfig cfg = inhandPlannerParams(pnh_, "rotate", 300, /*warm_start=*/true);
+    // from mean 0 every step unless ~rotate_warm_start (warm-started, the cube turned further
+    // but lost its tag under the fingers in 7 of 10 trials)
+    const plan::PlannerConfig cfg = inhandPlannerParams(pnh_, "rotate", 300);
     const int threads = plan::checkedThreads(pnh_.param("rotate_threads", 1), "~rotate_threads");
     mpc_ = std::make_unique<plan::InHandMpc>(model, cfg, plan::InHandCostConfig{}, threads);
     model_path_ = path;
