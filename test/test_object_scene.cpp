@@ -140,7 +140,7 @@ TEST(ObjectScene, RandomActionsTurnTheCubeBothWays) {
 }
 
 // tagInSight (geometry: rays from the camera's eye) says what the rendered image and
-// the tracker say: seen at rest, hidden tag-down and under a curled finger, and the
+// the tracker say: seen at rest, hidden under a curled finger, and the
 // same verdict as the tracker over states reached by random actions.
 TEST(ObjectScene, TagInSightAgreesWithTheTracker) {
   const vision::TrackerConfig cfg = vision::loadTrackerConfig(kTags);
