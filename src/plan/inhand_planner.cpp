@@ -263,7 +263,8 @@ void RotationSimDynamics::rollout(const torch::Tensor&, const torch::Tensor& act
         for (int64_t k = 0; k < a; ++k) action[k] = in[(i * h + t) * a + k];
         scene_->writeControls(action, d);
         for (int f = 0; f < frames_; ++f) mj_step(m, d);
-        const Eigen::VectorXd s = stateOf(d);
+        Eigen::VectorXd s = stateOf(d);
+        if (keep_tag_ && !scene_->tagInSight(d, tag_eye_)) s[12] = s[13] = 10;  // out of the image: lost
         for (int k = 0; k < kRotationStateDim; ++k) out[(i * h + t) * kRotationStateDim + k] = static_cast<float>(s[k]);
       }
     }

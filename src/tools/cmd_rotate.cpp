@@ -45,12 +45,17 @@ int evalRotateSim(const Args& args) {
   cost_cfg.validate();
   auto dyn = std::make_unique<plan::RotationSimDynamics>(&scene, 50, threads);
   plan::RotationSimDynamics* sim = dyn.get();
+  const std::string keep_tag = args.get("keep-tag-in-sight", "false");
+  if (keep_tag != "true" && keep_tag != "false") {
+    throw Error("--keep-tag-in-sight must be true or false, not '" + keep_tag + "'");
+  }
+  if (keep_tag == "true") sim->keepTagInSight(render::Placement().eye);
   plan::InHandMpc mpc(std::move(dyn), cfg);
   std::printf(
       "rotation SIM+CEM, %s: CEM %d x %d x %d on %d thread(s), variance %.2f, warm start %s, position weight %.2f, "
-      "%d steps (%.1f s) a target\n",
+      "a hidden tag counted as lost %s, %d steps (%.1f s) a target\n",
       object.c_str(), samples, cfg.horizon, cfg.iterations, threads, cfg.initial_variance, warm.c_str(),
-      cost_cfg.position_weight, steps, 0.1 * steps);
+      cost_cfg.position_weight, keep_tag.c_str(), steps, 0.1 * steps);
   int solved = 0;
   for (size_t k = 0; k < targets.size(); ++k) {
     scene.reset(k);

@@ -101,6 +101,7 @@ const char* kUsage =
     "                                the in-hand study: online loop per task/method/seed, resumable; inhand.csv\n"
     "  eval rotate-sim [--object cube|orange|cylinder] [--targets 15,45,90] [--samples 200] [--steps 50] [--threads T]\n"
     "        [--horizon 7] [--iterations 3] [--variance 1] [--warm-start false] [--position-weight 2]\n"
+    "        [--keep-tag-in-sight false (true: a rollout step that hides the tag costs as a drop)]\n"
     "                                the XHAND rotation planned through the scene itself (SIM+CEM): what a perfect\n"
     "                                model would let the planner do (docs/real_inhand.md)\n"
     "  eval rotate-reach [--object cube|orange|cylinder] [--trials 200] [--phases 2] [--seconds 1]\n"

@@ -74,6 +74,11 @@ class RotationSimDynamics : public Dynamics {
   int actionDim() const override { return scene_->actionDim(); }
   // The reference the states are measured from (the episode's start pose).
   void setStart(const Eigen::Isometry3d& start_pose, double start_yaw = 0) { start_ = start_pose; start_yaw_ = start_yaw; }
+  // A rollout step after which the camera at `eye` could not see the tag
+  // (ObjectScene::tagInSight) reports the object out of the image (u = v = 10): the
+  // rotation cost's drop term then counts it as lost, as the real loop would be. Off by
+  // default; the question it answers: is there a rotation that keeps the tag in view?
+  void keepTagInSight(const Eigen::Vector3d& eye) { tag_eye_ = eye; keep_tag_ = true; }
   Eigen::VectorXd stateOf(const mjData* d) const;
   void rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* trajectory) override;
 
@@ -82,6 +87,8 @@ class RotationSimDynamics : public Dynamics {
   int frames_;
   Eigen::Isometry3d start_ = Eigen::Isometry3d::Identity();
   double start_yaw_ = 0;
+  bool keep_tag_ = false;
+  Eigen::Vector3d tag_eye_ = Eigen::Vector3d::Zero();
   std::vector<mjData*> workers_;
 };
 
