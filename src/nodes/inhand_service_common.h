@@ -39,16 +39,15 @@ inline std::shared_ptr<learn::LearnedInHandModel> loadCheckedInHandModel(const s
 }
 
 // The in-hand CEM with ~<prefix>_samples (default `samples`), ~<prefix>_horizon,
-// ~<prefix>_iterations, ~<prefix>_warm_start (default `warm_start`) and ~<prefix>_variance,
-// each held to its range.
-inline plan::PlannerConfig inhandPlannerParams(const ros::NodeHandle& pnh, const std::string& prefix, int samples,
-                                               bool warm_start = false) {
+// ~<prefix>_iterations, ~<prefix>_warm_start (false) and ~<prefix>_variance (1), each held
+// to its range.
+inline plan::PlannerConfig inhandPlannerParams(const ros::NodeHandle& pnh, const std::string& prefix, int samples) {
   plan::PlannerConfig cfg = plan::inhandPlannerConfig();
   cfg.samples = pnh.param(prefix + "_samples", samples);
   cfg.horizon = pnh.param(prefix + "_horizon", cfg.horizon);
   cfg.iterations = pnh.param(prefix + "_iterations", cfg.iterations);
   // the authors replan from mean 0, variance 1 every step; warm start keeps the last plan, shifted
-  cfg.warm_start = pnh.param(prefix + "_warm_start", warm_start);
+  cfg.warm_start = pnh.param(prefix + "_warm_start", cfg.warm_start);
   cfg.initial_variance = pnh.param(prefix + "_variance", cfg.initial_variance);
   if (!(cfg.initial_variance > 0 && cfg.initial_variance <= 4)) {
     throw Error("~" + prefix + "_variance must be in (0, 4] (actions are in [-1, 1]), got " +

@@ -69,8 +69,8 @@ class ObjectScene {
   // Whether a camera at `eye` (world) could see the object's top tag in state `d`: its
   // face turned towards the eye (within 70 deg) and every point of a 5 x 5 grid over the
   // middle of its square reached by a straight ray from the eye that meets the object
-  // first, no finger in between. Geometry only, no
-  // rendering: the planner's diagnostics (`modex eval rotate-sim`), not the loop's camera.
+  // first, no finger in between. Geometry only, no rendering: for the planner's
+  // diagnostics (`modex eval rotate-sim`), never for the loop, which has its camera.
   bool tagInSight(const mjData* d, const Eigen::Vector3d& eye) const;
 
   const mjModel* mj() const { return model_; }
