@@ -268,3 +268,29 @@ TEST(RotationPlan, CostRewardsTurningToTheGoalAndPenalisesPushingTheObjectOut) {
   expectError([&] { plan::RotationCost(goal, 0.5, 0.5, bad); }, "gamma");
   expectError([&] { plan::RotationCost(NAN, 0.5, 0.5); }, "not finite");
 }
+
+// SIM+CEM's keepTagInSight (rotate-sim --keep-tag-in-sight): a rollout step after which
+// the camera could not see the tag reads as the object out of the image, so the cost
+// counts it lost; without it, or with the tag in view, the states are the true ones.
+TEST(RotationSimDynamics, AHiddenTagReadsAsLostOnlyWhenAsked) {
+  ObjectScene scene("cube");
+  scene.stepFrames(500);  // at rest in the palm
+  plan::RotationSimDynamics sim(&scene, 10, 1);
+  sim.setStart(scene.objectPose());
+  const torch::Tensor hold = torch::zeros({2, 2, scene.actionDim()});  // the rest action, 2 samples x 2 steps
+  auto u = [&](int sample, int step) {
+    torch::Tensor traj;
+    sim.rollout(torch::Tensor(), hold, &traj);
+    return traj[sample][step][12].item<float>();
+  };
+  EXPECT_NEAR(u(0, 1), 0.5, 0.05);
+  const Eigen::Vector3d eye(-0.005, 0.055, 0.40);  // the default camera's (render::Placement)
+  sim.keepTagInSight(eye);
+  EXPECT_NEAR(u(1, 1), 0.5, 0.05) << "the tag is in view at rest";
+  Eigen::Isometry3d flipped = scene.objectPose();
+  flipped.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix() * flipped.linear();
+  ASSERT_TRUE(scene.setObjectPose(flipped));  // tag-down: the cube hides its own tag
+  EXPECT_FALSE(scene.tagInSight(scene.mjdata(), eye));
+  EXPECT_EQ(u(0, 0), 10.0f);
+  EXPECT_EQ(u(1, 1), 10.0f);
+}
