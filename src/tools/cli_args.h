@@ -67,6 +67,12 @@ struct Args {
     const auto it = options.find(key);
     return it == options.end() ? fallback : it->second;
   }
+  // --key true|false; anything else refused, naming the option
+  bool flag(const std::string& key, bool fallback) const {
+    const std::string v = get(key, fallback ? "true" : "false");
+    if (v != "true" && v != "false") throw Error("--" + key + " must be true or false, not '" + v + "'");
+    return v == "true";
+  }
   double number(const std::string& key, double fallback) const {
     const auto it = options.find(key);
     if (it == options.end()) return fallback;

@@ -31,11 +31,6 @@ namespace {
 
 bool isSimCem(const std::string& method) { return method == "sim_cem"; }
 
-bool flag(const Args& args, const std::string& name, bool fallback) {
-  const std::string v = args.get(name, fallback ? "true" : "false");
-  if (v != "true" && v != "false") throw Error("--" + name + " must be true or false, not '" + v + "'");
-  return v == "true";
-}
 bool isSac(const std::string& method) { return method == "sac"; }
 
 // The paper's and the authors' choices where they differ (../shared/reference/inhand.md).
@@ -73,10 +68,8 @@ plan::InHandLoopConfig loopConfig(const Args& args, const std::string& task, con
   const std::string execute = args.get("execute", c.planner.execute_mean ? "mean" : "best");
   if (execute != "mean" && execute != "best") throw Error("--execute must be mean or best, not '" + execute + "'");
   c.planner.execute_mean = execute == "mean";
-  const std::string warm = args.get("warm-start", c.planner.warm_start ? "true" : "false");
-  if (warm != "true" && warm != "false") throw Error("--warm-start must be true or false, not '" + warm + "'");
-  c.planner.warm_start = warm == "true";
-  c.train.residual = flag(args, "residual", true);
+  c.planner.warm_start = args.flag("warm-start", c.planner.warm_start);
+  c.train.residual = args.flag("residual", true);
   applyVariant(args, &c);
   c.hand_model_path = args.get("hand-model", (runs / "hand_model.modex").string());
   c.run_dir = (runs / (task + "_" + method + "_s" + std::to_string(seed))).string();
@@ -451,13 +444,13 @@ int trainInHand(const Args& args) {
   tc.epochs = static_cast<int>(args.number("epochs", 30));
   tc.learning_rate = args.number("lr", tc.learning_rate);
   tc.threads = plan::checkedThreads(args.number("threads", 1), "--threads");
-  tc.residual = flag(args, "residual", true);
+  tc.residual = args.flag("residual", true);
   // the MPC episodes' planner, checked before any training
   plan::PlannerConfig pc = plan::inhandPlannerConfig();
   pc.samples = static_cast<int>(args.number("samples", pc.samples));
   pc.horizon = static_cast<int>(args.number("horizon", pc.horizon));
   pc.iterations = static_cast<int>(args.number("iterations", pc.iterations));
-  pc.warm_start = flag(args, "warm-start", pc.warm_start);
+  pc.warm_start = args.flag("warm-start", pc.warm_start);
   pc.validate(plan::Method::kFmCem);  // ranges named in its errors
   const int episodes = static_cast<int>(args.number("episodes", 0));
   const std::string given = args.get("model", "");

@@ -36,26 +36,21 @@ int evalRotateSim(const Args& args) {
   cfg.horizon = static_cast<int>(args.number("horizon", cfg.horizon));
   cfg.iterations = static_cast<int>(args.number("iterations", cfg.iterations));
   cfg.initial_variance = args.number("variance", cfg.initial_variance);
-  const std::string warm = args.get("warm-start", cfg.warm_start ? "true" : "false");
-  if (warm != "true" && warm != "false") throw Error("--warm-start must be true or false, not '" + warm + "'");
-  cfg.warm_start = warm == "true";
+  cfg.warm_start = args.flag("warm-start", cfg.warm_start);
   cfg.validate(plan::Method::kFmCem);
   RotationCostConfig cost_cfg;
   cost_cfg.position_weight = args.number("position-weight", cost_cfg.position_weight);
   cost_cfg.validate();
   auto dyn = std::make_unique<plan::RotationSimDynamics>(&scene, 50, threads);
   plan::RotationSimDynamics* sim = dyn.get();
-  const std::string keep_tag = args.get("keep-tag-in-sight", "false");
-  if (keep_tag != "true" && keep_tag != "false") {
-    throw Error("--keep-tag-in-sight must be true or false, not '" + keep_tag + "'");
-  }
-  if (keep_tag == "true") sim->keepTagInSight(render::Placement().eye);
+  const bool keep_tag = args.flag("keep-tag-in-sight", false);
+  if (keep_tag) sim->keepTagInSight(render::Placement().eye);
   plan::InHandMpc mpc(std::move(dyn), cfg);
   std::printf(
       "rotation SIM+CEM, %s: CEM %d x %d x %d on %d thread(s), variance %.2f, warm start %s, position weight %.2f, "
       "a hidden tag counted as lost %s, %d steps (%.1f s) a target\n",
-      object.c_str(), samples, cfg.horizon, cfg.iterations, threads, cfg.initial_variance, warm.c_str(),
-      cost_cfg.position_weight, keep_tag.c_str(), steps, 0.1 * steps);
+      object.c_str(), samples, cfg.horizon, cfg.iterations, threads, cfg.initial_variance,
+      cfg.warm_start ? "true" : "false", cost_cfg.position_weight, keep_tag ? "true" : "false", steps, 0.1 * steps);
   int solved = 0;
   for (size_t k = 0; k < targets.size(); ++k) {
     scene.reset(k);
