@@ -7,7 +7,8 @@
 # 6/10, 2/10, 8/10 is printed at the end. Resumable: run it again and every object
 # continues where it stopped (its run in docs/results/real_inhand_runs/<object>).
 #   bash scripts/real_inhand_rehearsal.sh [cube|orange|cylinder ...]   (default: all three)
-# Budgets: EXPLORE_SECONDS (1200), ONLINE_SECONDS (1800), EVAL_TARGETS (10).
+# Budgets: EXPLORE_SECONDS (1200), ONLINE_SECONDS (1800), EVAL_TARGETS (10); WARM_START=true
+# plans each step from the last plan shifted (default false: the authors' CEM from mean 0).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 objects=("$@")
@@ -18,7 +19,8 @@ for object in "${objects[@]}"; do
   roslaunch modex real_inhand.launch emulated:=true object:="$object" \
     run_dir:="$PWD/docs/results/real_inhand_runs/$object" csv:="$PWD/docs/results/real_inhand.csv" \
     explore_seconds:="${EXPLORE_SECONDS:-1200}" online_seconds:="${ONLINE_SECONDS:-1800}" \
-    eval_targets:="${EVAL_TARGETS:-10}" rollout_steps:=100 iteration_rollouts:=20 object_epochs:=20
+    eval_targets:="${EVAL_TARGETS:-10}" rollout_steps:=100 iteration_rollouts:=20 object_epochs:=20 \
+    warm_start:="${WARM_START:-false}"
   echo "== $object: $(( ($(date +%s) - start) / 60 )) min of wall time"
 done
 python3 scripts/real_inhand_table.py docs/results/real_inhand.csv

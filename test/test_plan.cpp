@@ -506,6 +506,7 @@ TEST(TrainInHand, BadInputIsRefusedNamingItBeforeAnyTraining) {
       {" --data /nonexistent/d --residual maybe", "--residual must be true or false"},
       {" --data /nonexistent/d --episodes 1 --horizon 0", "horizon must be in [1, 1000]"},
       {" --data /nonexistent/d --threads 0", "--threads"},
+      {" --data /nonexistent/d --episodes 1 --protocol mine", "--protocol must be paper or authors, not 'mine'"},
   };
   for (const auto& [args, expect] : cases) {
     const std::string out = run(cli + args, &status);

@@ -403,28 +403,63 @@ int benchInHandPlan(const Args& args, double) {
 
 // The model at work: MPC episodes as the study's (paper's planner and cost), seeds fixed so
 // that two models (or two planners) meet the same variants, goals and poses.
+// The evaluation protocol of the episodes: the paper's (defaults) or the authors' code
+// (`--protocol authors`: MyoSuite's start, the pose never randomised, no position term in
+// the cost, episodes under 20 steps re-run as their loop does). The state's axis stays
+// the model's own: it defines what the model was trained on.
+struct EpisodeProtocol {
+  InHandOptions env;
+  plan::InHandCostConfig cost;
+  int min_episode_steps = 0;
+  std::string name = "paper";
+};
+
+EpisodeProtocol episodeProtocol(const Args& args) {
+  EpisodeProtocol p;
+  p.name = args.get("protocol", "paper");
+  if (p.name == "authors") {
+    p.env.start = InHandOptions::Start::kAuthors;
+    p.env.randomise_object_pose = false;
+    p.cost = plan::InHandCostConfig::authors();
+    p.min_episode_steps = 20;
+  } else if (p.name != "paper") {
+    throw Error("--protocol must be paper or authors, not '" + p.name + "'");
+  }
+  return p;
+}
+
 int runInHandEpisodes(std::shared_ptr<learn::LearnedInHandModel> model, const plan::PlannerConfig& pc,
-                      const std::string& task, std::uint64_t seed, int threads, int episodes) {
-  std::printf("MPC: CEM %d samples x horizon %d x %d iterations, %s\n", pc.samples, pc.horizon, pc.iterations,
-              pc.warm_start ? "warm-started" : "from mean 0 every step (the authors')");
-  plan::InHandMpc mpc(model, pc, {}, threads);
-  InHandOptions options;
-  InHandEnv env(task, options);
-  int solved = 0, dropped = 0;
+                      const EpisodeProtocol& protocol, const std::string& task, std::uint64_t seed, int threads,
+                      int episodes) {
+  std::printf("MPC: CEM %d samples x horizon %d x %d iterations, %s; %s protocol\n", pc.samples, pc.horizon,
+              pc.iterations, pc.warm_start ? "warm-started" : "from mean 0 every step (the authors')",
+              protocol.name.c_str());
+  plan::InHandMpc mpc(model, pc, protocol.cost, threads);
+  InHandEnv env(task, protocol.env);
+  // counted both ways: every episode (the paper's), and without the short ones the
+  // authors' loop re-runs (their logged success; re-running draws other goals)
+  int solved = 0, dropped = 0, kept = 0, kept_solved = 0;
   double cos_sum = 0, reward_sum = 0;
   std::vector<double> plan_ms;
   for (int e = 0; e < episodes; ++e) {
     mpc.reseed(seed * 1000 + e);
     const plan::InHandEpisode ep = plan::runInHandEpisode(env, &mpc, 900001 + seed * 1000 + e, e);
     solved += ep.solved, dropped += ep.dropped;
+    const bool keep = ep.steps >= protocol.min_episode_steps;
+    kept += keep, kept_solved += keep && ep.solved;
     cos_sum += ep.final_cos, reward_sum += ep.reward;
     plan_ms.push_back(ep.plan_ms);
-    std::printf("  episode %d: %s, final cos %.3f, reward %.2f\n", e, ep.solved ? "solved" : ep.dropped ? "dropped" : "-",
-                ep.final_cos, ep.reward);
+    std::printf("  episode %d: %s after %d steps%s, start cos %.3f, final cos %.3f, reward %.2f\n", e,
+                ep.solved ? "solved" : ep.dropped ? "dropped" : "-", ep.steps, keep ? "" : " (short: not kept)",
+                ep.start_cos, ep.final_cos, ep.reward);
     std::fflush(stdout);
   }
   std::printf("MPC episodes: success %d / %d, dropped %d, mean final cos %.3f, mean reward %.2f, %.0f ms per plan step\n",
               solved, episodes, dropped, cos_sum / episodes, reward_sum / episodes, medianOf(plan_ms));
+  if (protocol.min_episode_steps > 0) {
+    std::printf("MPC episodes of %d steps or more (the authors' kept ones): success %d / %d\n",
+                protocol.min_episode_steps, kept_solved, kept);
+  }
   return 0;
 }
 
@@ -452,13 +487,14 @@ int trainInHand(const Args& args) {
   pc.iterations = static_cast<int>(args.number("iterations", pc.iterations));
   pc.warm_start = args.flag("warm-start", pc.warm_start);
   pc.validate(plan::Method::kFmCem);  // ranges named in its errors
+  const EpisodeProtocol protocol = episodeProtocol(args);
   const int episodes = static_cast<int>(args.number("episodes", 0));
   const std::string given = args.get("model", "");
   if (!given.empty()) {  // no training: the episodes with a model file as it is
     if (episodes <= 0) throw Error("train inhand --model: give --episodes N (the model is only run, not trained)");
     auto model = std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(given));
     if (model->info.task != task) throw Error("train inhand --model: " + given + " is a model of " + model->info.task + ", not of --task " + task);
-    return runInHandEpisodes(model, pc, task, seed, tc.threads, episodes);
+    return runInHandEpisodes(model, pc, protocol, task, seed, tc.threads, episodes);
   }
   const TransitionSet data = plan::loadTransitions(data_path);
   std::unique_ptr<learn::InternalModel> hand;
@@ -491,7 +527,7 @@ int trainInHand(const Args& args) {
   if (out.empty()) learner.saveModel(file);
   auto model = std::make_shared<learn::LearnedInHandModel>(learn::loadLearnedInHandModel(file));
   if (out.empty()) fs::remove(file);
-  return runInHandEpisodes(model, pc, task, seed, tc.threads, episodes);
+  return runInHandEpisodes(model, pc, protocol, task, seed, tc.threads, episodes);
 }
 
 }  // namespace modex::cli
