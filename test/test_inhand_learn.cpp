@@ -128,6 +128,51 @@ TEST(InHandLearn, RandomEpisodesAreInHandData) {
   EXPECT_EQ(d.action_dim, 39);
 }
 
+// The loop retrains its warm-started net on growing data: an episode held out once
+// must stay held out, or the "held-out" errors are measured on trained-on episodes.
+TEST(InHandLearn, HeldOutEpisodesStayHeldOutAsTheDataGrow) {
+  auto episodes = [](int first, int count) {
+    TransitionSet d;
+    d.hand = "myohand";
+    d.state_dim = 2;
+    d.action_dim = 1;
+    for (int e = first; e < first + count; ++e)
+      for (int t = 0; t < 3; ++t) {
+        const float s[2] = {float(e), float(t)}, a[1] = {0.5f}, n[2] = {float(e), float(t + 1)};
+        d.add(e, t, s, a, n);
+      }
+    return d;
+  };
+  auto heldIds = [](const TransitionSet& held) { return std::set<std::int32_t>(held.episodes.begin(), held.episodes.end()); };
+  TransitionSet data = episodes(0, 200), train, held;
+  splitByEpisodeStable(data, 0.1, 7, &train, &held);
+  const std::set<std::int32_t> first = heldIds(held);
+  EXPECT_GE(first.size(), 10u);  // about 20 of 200
+  EXPECT_LE(first.size(), 30u);
+  EXPECT_EQ(train.size() + held.size(), data.size());
+  for (auto e : train.episodes) EXPECT_EQ(first.count(e), 0u) << "episode " << e << " on both sides";
+  TransitionSet again_train, again_held;
+  splitByEpisodeStable(data, 0.1, 7, &again_train, &again_held);
+  EXPECT_EQ(heldIds(again_held), first) << "deterministic";
+
+  data.append(episodes(0, 100));  // new episodes, numbered past the old ones
+  splitByEpisodeStable(data, 0.1, 7, &train, &held);
+  const std::set<std::int32_t> grown = heldIds(held);
+  for (auto e : first) EXPECT_EQ(grown.count(e), 1u) << "episode " << e << " left the held-out set";
+  EXPECT_GT(grown.size(), first.size());
+  for (auto e : train.episodes) EXPECT_EQ(grown.count(e), 0u);
+
+  // another seed holds out others; two episodes always give one on each side
+  TransitionSet other_train, other_held;
+  splitByEpisodeStable(episodes(0, 200), 0.1, 8, &other_train, &other_held);
+  EXPECT_NE(heldIds(other_held), first);
+  for (int e = 0; e < 50; ++e) {
+    splitByEpisodeStable(episodes(e, 2), 0.1, e, &train, &held);
+    EXPECT_EQ(heldIds(held).size(), 1u);
+    EXPECT_EQ(heldIds(train).size(), 1u);
+  }
+}
+
 TEST(InHandLearn, OursKeepsTheHandModelFrozenAndEnd2EndTrainsIt) {
   learn::InternalModel hand = handModel();
   for (InHandMethod m : {InHandMethod::kOurs, InHandMethod::kOursEnd2End}) {

@@ -111,16 +111,25 @@ std::vector<size_t> windowStarts(const TransitionSet& d, int horizon) {
   return starts;
 }
 
-void splitByEpisode(const TransitionSet& d, double fraction, std::uint64_t seed, TransitionSet* train,
-                    TransitionSet* held_out) {
+namespace {
+// The distinct episode ids, ascending.
+std::vector<std::int32_t> episodeIds(const TransitionSet& d) {
   std::vector<std::int32_t> ids(d.episodes.begin(), d.episodes.end());
   std::sort(ids.begin(), ids.end());
   ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
-  std::mt19937_64 rng(seed);
-  std::shuffle(ids.begin(), ids.end(), rng);
-  size_t n_held = static_cast<size_t>(std::lround(fraction * ids.size()));
-  if (fraction > 0 && n_held == 0 && ids.size() > 1) n_held = 1;
-  const std::set<std::int32_t> held(ids.begin(), ids.begin() + std::min(n_held, ids.size()));
+  return ids;
+}
+
+std::uint64_t splitmix64(std::uint64_t x) {
+  x += 0x9E3779B97F4A7C15ULL;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBULL;
+  return x ^ (x >> 31);
+}
+
+// Rows of the episodes in `held` to `held_out`, the others to `train`.
+void splitByHeld(const TransitionSet& d, const std::set<std::int32_t>& held, TransitionSet* train,
+                 TransitionSet* held_out) {
   for (TransitionSet* out : {train, held_out}) {
     *out = TransitionSet();
     out->hand = d.hand;
@@ -133,6 +142,37 @@ void splitByEpisode(const TransitionSet& d, double fraction, std::uint64_t seed,
     out->add(d.episodes[i], d.steps[i], &d.states[i * d.state_dim], &d.actions[i * d.action_dim],
              &d.next_states[i * d.state_dim]);
   }
+}
+}  // namespace
+
+void splitByEpisode(const TransitionSet& d, double fraction, std::uint64_t seed, TransitionSet* train,
+                    TransitionSet* held_out) {
+  std::vector<std::int32_t> ids = episodeIds(d);
+  std::mt19937_64 rng(seed);
+  std::shuffle(ids.begin(), ids.end(), rng);
+  size_t n_held = static_cast<size_t>(std::lround(fraction * ids.size()));
+  if (fraction > 0 && n_held == 0 && ids.size() > 1) n_held = 1;
+  const std::set<std::int32_t> held(ids.begin(), ids.begin() + std::min(n_held, ids.size()));
+  splitByHeld(d, held, train, held_out);
+}
+
+void splitByEpisodeStable(const TransitionSet& d, double fraction, std::uint64_t seed, TransitionSet* train,
+                          TransitionSet* held_out) {
+  std::vector<std::int32_t> ids = episodeIds(d);
+  // a uniform number in [0, 1) per episode, from its id and the seed alone
+  auto unit = [&](std::int32_t id) {
+    return static_cast<double>(splitmix64(static_cast<std::uint64_t>(static_cast<std::uint32_t>(id)) ^
+                                          splitmix64(seed)) >> 11) * 0x1.0p-53;
+  };
+  std::set<std::int32_t> held;
+  for (auto id : ids)
+    if (unit(id) < fraction) held.insert(id);
+  if (ids.size() > 1 && fraction > 0) {  // never an empty side: the lowest / highest number moves over
+    auto by_unit = [&](std::int32_t a, std::int32_t b) { return unit(a) < unit(b); };
+    if (held.empty()) held.insert(*std::min_element(ids.begin(), ids.end(), by_unit));
+    if (held.size() == ids.size()) held.erase(*std::max_element(ids.begin(), ids.end(), by_unit));
+  }
+  splitByHeld(d, held, train, held_out);
 }
 
 }  // namespace modex

@@ -318,7 +318,8 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
   all.validate("in-hand training data");
   torch::set_num_threads(config_.threads);
   TransitionSet train_set, val_set;
-  splitByEpisode(all, config_.validation_fraction, config_.seed, &train_set, &val_set);
+  // the same episodes stay held out as the loop appends data (see splitByEpisodeStable)
+  splitByEpisodeStable(all, config_.validation_fraction, config_.seed, &train_set, &val_set);
   if (train_set.size() == 0 || val_set.size() == 0) {
     throw Error("in-hand training data have too few episodes (" + std::to_string(all.size()) +
                 " transitions) for a training/validation split");

@@ -41,4 +41,12 @@ std::vector<size_t> windowStarts(const TransitionSet& data, int horizon);
 void splitByEpisode(const TransitionSet& data, double fraction, std::uint64_t seed, TransitionSet* train,
                     TransitionSet* held_out);
 
+// The same, but each episode's side depends only on its id and the seed (a hash), so
+// an episode held out stays held out as the data grow: for learners that retrain on
+// appended data (the in-hand loop), whose warm-started nets would otherwise have
+// trained on most of the next call's held-out episodes. About `fraction` of the
+// episodes are held out; at least one on each side when there are two or more.
+void splitByEpisodeStable(const TransitionSet& data, double fraction, std::uint64_t seed, TransitionSet* train,
+                          TransitionSet* held_out);
+
 }  // namespace modex
