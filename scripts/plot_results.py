@@ -167,12 +167,17 @@ def inhand(out):
                 label = "%s, first runs (CEM best-of)" % method
                 ax.plot(t, y, ls=":", lw=1, marker=".", ms=2, label=label)
                 ax2.plot(t, d, ls=":", lw=1, marker=".", ms=2, label=label)
-        # SIM+CEM learns nothing (transitions 0): a level line, the planner with a perfect model
-        for x in r:
-            if x["task"] == task and x["method"] == "sim_cem":
-                for a, v in ((ax, float(x[metric])), (ax2, float(x["drop_rate"]))):
-                    a.axhline(v, color="grey", ls="--", lw=1,
-                              label="sim_cem (seed %s, %s episodes)" % (x["seed"], x["episodes"]))
+        # SIM+CEM learns nothing (transitions 0): a level line, the planner with a perfect model;
+        # inhand.csv's run executed the CEM's best sample, inhand_simcem_mean/ its final mean
+        # (the learned runs' choice)
+        mean_path = os.path.join(out, "inhand_simcem_mean", "inhand.csv")
+        for rs, how, ls in ((r, "best sample", "--"),
+                            (rows(mean_path) if os.path.exists(mean_path) else [], "mean", "-.")):
+            for x in rs:
+                if x["task"] == task and x["method"] == "sim_cem":
+                    for a, v in ((ax, float(x[metric])), (ax2, float(x["drop_rate"]))):
+                        a.axhline(v, color="grey", ls=ls, lw=1,
+                                  label="sim_cem executing its %s (seed %s, %s episodes)" % (how, x["seed"], x["episodes"]))
         if task in PAPER_INHAND:
             lx, y = PAPER_INHAND[task]
             ax.plot([10 ** lx], [y], "k*", ms=12, label="paper, Ours")
