@@ -193,8 +193,11 @@ def inhand(out):
         ax2.set_ylim(-0.05, 1.05)
         ax.set_title("In-hand reorientation: %s" % task)
         ax2.set_title("objects dropped")
-        ax.legend(fontsize=8)
-        fig.tight_layout()
+        # below both panels: inside, the many lines would hide the paper's point
+        handles, labels = ax.get_legend_handles_labels()
+        fig.set_size_inches(10, 5.2)
+        fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.035), ncol=3, fontsize=8)
+        fig.tight_layout(rect=[0, 0.22, 1, 1])
         save(fig, os.path.join(out, "inhand_%s.png" % task), dpi=110)
         plt.close(fig)
 
