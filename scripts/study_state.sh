@@ -2,7 +2,7 @@
 # Keeps a long study's state in the repository, so that a run begun on one machine
 # continues on the next (the machines do not keep their files between sessions).
 #
-#   bash scripts/study_state.sh save    [runs_dir] [state_dir]   # after stopping the runs
+#   bash scripts/study_state.sh save    [runs_dir] [state_dir]   # after stopping the runs in runs_dir
 #   bash scripts/study_state.sh restore [runs_dir] [state_dir]   # before resuming them
 #
 # runs_dir (default docs/results/inhand_runs, not committed) holds one directory per
@@ -18,10 +18,24 @@ action="${1:-}"
 runs="${2:-docs/results/inhand_runs}"
 state="${3:-docs/results/inhand_state}"
 
+# The runs directories of the in-hand studies running now (from each process's --out /
+# --runs, resolved against its working directory), one per line.
+running_runs_dirs() {
+  local pid args out r
+  for pid in $(pgrep -f "modex eval inhand"); do
+    args="$(tr '\0' '\n' < "/proc/$pid/cmdline" 2>/dev/null)" || continue
+    out="$(awk 'p { print; exit } $0 == "--out" { p = 1 }' <<< "$args")"
+    r="$(awk 'p { print; exit } $0 == "--runs" { p = 1 }' <<< "$args")"
+    r="${r:-${out:-docs/results}/inhand_runs}"
+    (cd "/proc/$pid/cwd" 2>/dev/null && realpath -m "$r")
+  done
+}
+
 case "$action" in
   save)
-    if pgrep -f "modex eval inhand" >/dev/null; then
-      echo "study_state: in-hand runs are still running; stop them first (pkill -f 'modex eval inhand')" >&2
+    running="$(running_runs_dirs)"  # not piped into grep -q: with pipefail, its early exit reads as "no match"
+    if grep -qxF "$(realpath -m "$runs")" <<< "$running"; then
+      echo "study_state: in-hand runs in $runs are still running; stop them first (pkill -f 'modex eval inhand')" >&2
       exit 1
     fi
     mkdir -p "$state"
