@@ -158,11 +158,12 @@ void splitByEpisode(const TransitionSet& d, double fraction, std::uint64_t seed,
 
 void splitByEpisodeStable(const TransitionSet& d, double fraction, std::uint64_t seed, TransitionSet* train,
                           TransitionSet* held_out) {
-  std::vector<std::int32_t> ids = episodeIds(d);
+  const std::vector<std::int32_t> ids = episodeIds(d);
   // a uniform number in [0, 1) per episode, from its id and the seed alone
-  auto unit = [&](std::int32_t id) {
-    return static_cast<double>(splitmix64(static_cast<std::uint64_t>(static_cast<std::uint32_t>(id)) ^
-                                          splitmix64(seed)) >> 11) * 0x1.0p-53;
+  const std::uint64_t salt = splitmix64(seed);
+  auto unit = [salt](std::int32_t id) {
+    return static_cast<double>(splitmix64(static_cast<std::uint64_t>(static_cast<std::uint32_t>(id)) ^ salt) >> 11) *
+           0x1.0p-53;
   };
   std::set<std::int32_t> held;
   for (auto id : ids)

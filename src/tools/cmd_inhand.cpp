@@ -33,16 +33,22 @@ bool isSimCem(const std::string& method) { return method == "sim_cem"; }
 
 bool isSac(const std::string& method) { return method == "sac"; }
 
+// How the authors' code runs an episode where it departs from the paper: MyoSuite's start,
+// the pose never randomised, no position term in the cost, episodes under 20 steps re-run.
+void applyAuthorsEpisodes(InHandOptions* env, plan::InHandCostConfig* cost, int* min_episode_steps) {
+  env->start = InHandOptions::Start::kAuthors;
+  env->randomise_object_pose = false;
+  *cost = plan::InHandCostConfig::authors();
+  *min_episode_steps = 20;
+}
+
 // The paper's and the authors' choices where they differ (../shared/reference/inhand.md).
 void applyVariant(const Args& args, plan::InHandLoopConfig* c) {
   if (args.get("authors", "false") == "true") {
+    applyAuthorsEpisodes(&c->env, &c->cost, &c->min_episode_steps);
     c->train.discount = 0.98;
-    c->cost = plan::InHandCostConfig::authors();
-    c->min_episode_steps = 20;
     c->renormalise = true;
-    c->env.randomise_object_pose = false;
     c->env.axis = InHandAxis::kAuthorsScaled;
-    c->env.start = InHandOptions::Start::kAuthors;
   }
   const std::string start = args.get("start", c->env.start == InHandOptions::Start::kSettled ? "settled" : "authors");
   if (start != "settled" && start != "authors") throw Error("--start must be settled or authors, not '" + start + "'");
@@ -404,9 +410,8 @@ int benchInHandPlan(const Args& args, double) {
 // The model at work: MPC episodes as the study's (paper's planner and cost), seeds fixed so
 // that two models (or two planners) meet the same variants, goals and poses.
 // The evaluation protocol of the episodes: the paper's (defaults) or the authors' code
-// (`--protocol authors`: MyoSuite's start, the pose never randomised, no position term in
-// the cost, episodes under 20 steps re-run as their loop does). The state's axis stays
-// the model's own: it defines what the model was trained on.
+// (`--protocol authors`: applyAuthorsEpisodes). The state's axis stays the model's own:
+// it defines what the model was trained on.
 struct EpisodeProtocol {
   InHandOptions env;
   plan::InHandCostConfig cost;
@@ -418,10 +423,7 @@ EpisodeProtocol episodeProtocol(const Args& args) {
   EpisodeProtocol p;
   p.name = args.get("protocol", "paper");
   if (p.name == "authors") {
-    p.env.start = InHandOptions::Start::kAuthors;
-    p.env.randomise_object_pose = false;
-    p.cost = plan::InHandCostConfig::authors();
-    p.min_episode_steps = 20;
+    applyAuthorsEpisodes(&p.env, &p.cost, &p.min_episode_steps);
   } else if (p.name != "paper") {
     throw Error("--protocol must be paper or authors, not '" + p.name + "'");
   }
