@@ -53,7 +53,9 @@
         <param name="package_root" value="$(find modex)"/>
         <param name="mode" value="lockstep"/>
       </node>
-      <!-- lockstep stamps are the scene's time, not the wall's: no "old JointState" warnings -->
+      <!-- lockstep stamps are the scene's time (from 0), not the wall's: ignore_timestamp makes it publish
+           every state however close their stamps; it still warns every 10 s that the JointState is
+           "seconds old" against the wall clock, which is harmless here -->
       <node name="robot_state_publisher" pkg="robot_state_publisher" type="robot_state_publisher">
         <param name="ignore_timestamp" value="true"/>
       </node>

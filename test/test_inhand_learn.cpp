@@ -7,6 +7,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <set>
 
 #include "modex/core/error.h"
@@ -77,10 +78,11 @@ double maxChange(learn::Mlp& net, const std::vector<torch::Tensor>& before) {
 }
 
 std::shared_ptr<learn::LearnedInHandModel> trainedModel(InHandMethod m, const fs::path& file, int epochs = 1,
-                                                         bool residual = true) {
+                                                         bool residual = true, bool velocity = false) {
   learn::InternalModel hand = handModel();
   learn::InHandTrainConfig cfg = quick(m, epochs);
   cfg.residual = residual;
+  cfg.velocity_input = velocity;
   learn::InHandLearner l(m, "reorient8", {64, 64}, learn::isFactorized(m) ? &hand : nullptr, cfg);
   l.train(randomData());
   l.saveModel(file.string());
@@ -578,5 +580,141 @@ TEST(InHandLearn, AResidualNetPredictsTheChangeAndOldFilesAreAbsolute) {
     nlohmann::json old = model.info.toJson();
     old.erase("residual");
     EXPECT_FALSE(learn::InHandModelInfo::fromJson(old, "an old file").residual);
+  }
+}
+
+// ---------------------------------------------------------------- velocity input
+// The 21-d state has no velocities. A velocity-input net also sees the state's change
+// over the previous step; its file says so, the fast rollout feeds it its own
+// predicted changes, and the MPC hands it the change between its last two states.
+TEST(InHandPlan, AVelocityInputModelRollsOutAsItsNetworkAndTheMpcFeedsItTheLastChange) {
+  const TransitionSet& d = randomData();
+  for (InHandMethod m : {InHandMethod::kOurs, InHandMethod::kPddm}) {
+    const fs::path file = scratch("velocity_" + learn::inhandMethodName(m) + ".modex");
+    auto model = trainedModel(m, file, 1, true, true);
+    ASSERT_TRUE(model->info.velocity_input) << "the file says the net sees the velocity";
+    ASSERT_EQ(model->info.velocity_std.size(), 21u);
+    for (float v : model->info.velocity_std) EXPECT_GT(v, 0.f);
+    nlohmann::json old = model->info.toJson();
+    old.erase("velocity_input");
+    old.erase("velocity_std");
+    EXPECT_FALSE(learn::InHandModelInfo::fromJson(old, "an old file").velocity_input);
+    nlohmann::json broken = model->info.toJson();
+    broken["velocity_std"] = std::vector<float>(5, 1.f);
+    EXPECT_THROW(learn::InHandModelInfo::fromJson(broken, "a broken file"), Error);
+
+    // reference: the network step by step, each step's velocity the change it predicted
+    const torch::Tensor start = torch::from_blob(const_cast<float*>(d.states.data() + 21), {21}).clone();
+    const torch::Tensor before = torch::from_blob(const_cast<float*>(d.states.data()), {21}).clone();
+    torch::manual_seed(2);
+    const torch::Tensor actions = torch::rand({23, 4, 39}) * 2 - 1;
+    torch::Tensor prev = before.reshape({1, -1}).expand({23, 21}).contiguous();
+    torch::Tensor s = start.reshape({1, -1}).expand({23, 21}).contiguous();
+    std::vector<torch::Tensor> ref;
+    for (int t = 0; t < 4; ++t) {
+      const torch::Tensor next = model->predictNext(s, actions.select(1, t), prev);
+      prev = s;
+      s = next;
+      ref.push_back(s);
+    }
+    const torch::Tensor want = torch::stack(ref, 1);
+    const Eigen::VectorXd change = Eigen::Map<const Eigen::VectorXf>(start.data_ptr<float>(), 21).cast<double>() -
+                                   Eigen::Map<const Eigen::VectorXf>(before.data_ptr<float>(), 21).cast<double>();
+    for (int threads : {1, 2}) {
+      plan::InHandDynamics dyn(model, threads);
+      ASSERT_TRUE(dyn.velocityInput());
+      dyn.setStartVelocity(change);
+      torch::Tensor traj;
+      dyn.rollout(start, actions, &traj);
+      EXPECT_TRUE(torch::allclose(traj, want, 1e-4, 1e-5))
+          << learn::inhandMethodName(m) << " threads " << threads << ": max diff "
+          << (traj - want).abs().max().item<double>();
+      // at rest (no start velocity) the prediction differs: the input is used
+      dyn.setStartVelocity(Eigen::VectorXd::Zero(21));
+      torch::Tensor rest;
+      dyn.rollout(start, actions, &rest);
+      EXPECT_FALSE(torch::allclose(rest, want, 1e-4, 1e-5)) << learn::inhandMethodName(m);
+      EXPECT_THROW(dyn.setStartVelocity(Eigen::VectorXd::Zero(20)), Error);
+      EXPECT_THROW(dyn.setStartVelocity(Eigen::VectorXd::Constant(21, NAN)), Error);
+    }
+
+    // the MPC: zero at an episode's first step, then the change between two calls
+    plan::PlannerConfig cfg = plan::inhandPlannerConfig();
+    cfg.samples = 32;
+    plan::InHandMpc mpc(model, cfg);
+    InHandEnv env("reorient8");
+    const Eigen::VectorXd s0 = env.reset(4);
+    const torch::Tensor sd = torch::tensor(model->info.state_std).reshape({1, -1});
+    mpc.act(s0, env.goalPosition(), env.goalAxis());
+    EXPECT_EQ(mpc.dynamics().startVelocityNormalised().abs().max().item<double>(), 0.0);
+    const Eigen::VectorXd s1 = env.step(Eigen::VectorXd::Constant(39, 0.5)).state;
+    mpc.act(s1, env.goalPosition(), env.goalAxis());
+    const Eigen::VectorXf c = (s1 - s0).cast<float>();
+    const torch::Tensor expected = torch::from_blob(const_cast<float*>(c.data()), {1, 21}) / sd;
+    EXPECT_TRUE(torch::allclose(mpc.dynamics().startVelocityNormalised(), expected, 1e-4, 1e-6));
+    EXPECT_GT(expected.abs().max().item<double>(), 0.0) << "the hand moved";
+    mpc.reseed(5);  // a new episode
+    mpc.act(s1, env.goalPosition(), env.goalAxis());
+    EXPECT_EQ(mpc.dynamics().startVelocityNormalised().abs().max().item<double>(), 0.0);
+    mpc.act(s0, env.goalPosition(), env.goalAxis());
+    mpc.resetEpisode();
+    mpc.act(s0, env.goalPosition(), env.goalAxis());
+    EXPECT_EQ(mpc.dynamics().startVelocityNormalised().abs().max().item<double>(), 0.0);
+  }
+  // a checkpoint keeps it: a resumed run goes on with the same inputs
+  learn::InHandTrainConfig cfg = quick(InHandMethod::kPddm, 1);
+  cfg.velocity_input = true;
+  learn::InHandLearner l(InHandMethod::kPddm, "reorient8", {16}, nullptr, cfg);
+  l.train(d);
+  const fs::path ckpt = scratch("velocity.ckpt");
+  l.save(ckpt.string());
+  learn::InHandLearner back = learn::InHandLearner::restore(ckpt.string());
+  EXPECT_TRUE(back.info().velocity_input);
+  EXPECT_TRUE(back.config().velocity_input);
+  EXPECT_EQ(back.info().velocity_std, l.info().velocity_std);
+}
+
+// Momentum the state alone cannot show: in every episode the state drifts at a
+// constant rate of its own, unseen in any single state. A net given the last step's
+// change predicts the next state; the same net without it can only guess. (Many short
+// episodes: with few, a net memorises each episode's drift by where it is. Measured,
+// seeds 11-13: velocity input 0.39-0.42 of "nothing moves" and 0.33-0.36 of state only,
+// which is 1.14-1.18 of "nothing moves".)
+TEST(InHandLearn, AVelocityInputPredictsMotionTheStateAloneCannotShow) {
+  for (std::uint64_t seed : {11}) {
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<float> where(0.f, 0.02f), drift(0.f, 0.002f);
+    std::uniform_real_distribution<float> act(-1.f, 1.f);
+    TransitionSet d;
+    d.hand = "myohand";
+    d.state_dim = 21;
+    d.action_dim = 39;
+    for (int e = 0; e < 600; ++e) {
+      std::vector<float> s(21), v(21), a(39), n(21);
+      for (int k = 0; k < 21; ++k) s[k] = where(rng), v[k] = drift(rng);
+      for (int t = 0; t < 8; ++t) {
+        for (float& x : a) x = act(rng);
+        for (int k = 0; k < 21; ++k) n[k] = s[k] + v[k];
+        d.add(e, t, s.data(), a.data(), n.data());
+        s = n;
+      }
+    }
+    double error[2] = {0, 0}, still = 0;
+    for (bool velocity : {false, true}) {
+      learn::InHandTrainConfig cfg = quick(InHandMethod::kPddmMsl, 20);
+      cfg.learning_rate = 1e-3;
+      cfg.seed = seed;
+      cfg.velocity_input = velocity;
+      learn::InHandLearner l(InHandMethod::kPddmMsl, "reorient8", {64, 64}, nullptr, cfg);
+      const learn::InHandTrainReport r = l.train(d);
+      error[velocity] = r.validation_object_mae_m;
+      still = r.static_object_mae_m;
+      std::printf("seed %d, object error one step: %s %.3f mm (nothing moves %.3f mm)\n", static_cast<int>(seed),
+                  velocity ? "velocity input" : "state only", 1000 * r.validation_object_mae_m,
+                  1000 * r.static_object_mae_m);
+    }
+    ASSERT_GT(still, 0.0);
+    EXPECT_LT(error[1], 0.6 * still) << "seed " << seed << ": the velocity input must show the drift";
+    EXPECT_LT(error[1], 0.5 * error[0]) << "seed " << seed;
   }
 }

@@ -43,6 +43,8 @@ nlohmann::json InHandModelInfo::toJson() const {
           {"frames_per_step", frames_per_step},
           {"hidden", hidden},
           {"residual", residual},
+          {"velocity_input", velocity_input},
+          {"velocity_std", velocity_std},
           {"state_mean", state_mean},
           {"state_std", state_std},
           {"hand_model", hand_model},
@@ -68,6 +70,8 @@ InHandModelInfo InHandModelInfo::fromJson(const nlohmann::json& j, const std::st
     i.frames_per_step = j.at("frames_per_step");
     i.hidden = j.at("hidden").get<std::vector<int>>();
     i.residual = j.value("residual", false);
+    i.velocity_input = j.value("velocity_input", false);
+    i.velocity_std = j.value("velocity_std", std::vector<float>());
     i.state_mean = j.at("state_mean").get<std::vector<float>>();
     i.state_std = j.at("state_std").get<std::vector<float>>();
     i.hand_model = j.value("hand_model", nlohmann::json());
@@ -75,7 +79,8 @@ InHandModelInfo InHandModelInfo::fromJson(const nlohmann::json& j, const std::st
     i.provenance = j.value("provenance", nlohmann::json());
     const InHandLayout& layout = inhandLayout(i.hand);
     if (i.state_dim != layout.stateDim() || i.action_dim != layout.action_dim || i.hidden.empty() ||
-        i.state_mean.size() != static_cast<size_t>(i.state_dim) || i.state_std.size() != i.state_mean.size()) {
+        i.state_mean.size() != static_cast<size_t>(i.state_dim) || i.state_std.size() != i.state_mean.size() ||
+        (i.velocity_input && i.velocity_std.size() != i.state_mean.size())) {
       throw Error(where + ": inconsistent dimensions (state " + std::to_string(i.state_dim) + ", action " +
                   std::to_string(i.action_dim) + ", normaliser " + std::to_string(i.state_mean.size()) + ")");
     }
@@ -87,14 +92,20 @@ InHandModelInfo InHandModelInfo::fromJson(const nlohmann::json& j, const std::st
 
 // ------------------------------------------------------------------ network
 InHandNetImpl::InHandNetImpl(const InHandModelInfo& info, const ModelInfo* hand_architecture)
-    : factorized(isFactorized(info.method)), residual(info.residual), hand_dim(info.layout().hand_dim) {
+    : factorized(isFactorized(info.method)),
+      residual(info.residual),
+      velocity_input(info.velocity_input),
+      hand_dim(info.layout().hand_dim),
+      state_dim(info.state_dim) {
+  const int velocity_width = velocity_input ? info.state_dim : 0;
+  if (velocity_input) velocity_scale = register_buffer("velocity_scale", torch::zeros({info.state_dim}));
   if (factorized) {
     if (!hand_architecture) {
       throw Error("method '" + inhandMethodName(info.method) + "' needs the pretrained hand model");
     }
     const ModelInfo& h = *hand_architecture;
     hand = register_module("hand", Mlp(h.inputs(), h.hidden, h.outputs()));
-    external = register_module("external", Mlp(info.state_dim, info.hidden, info.state_dim));
+    external = register_module("external", Mlp(info.state_dim + velocity_width, info.hidden, info.state_dim));
     // the affine maps between this model's normalisation and the hand model's;
     // buffers, so they travel with the module (zero until the normaliser is set)
     to_hand_scale = register_buffer("to_hand_scale", torch::zeros({hand_dim}));
@@ -102,7 +113,8 @@ InHandNetImpl::InHandNetImpl(const InHandModelInfo& info, const ModelInfo* hand_
     from_hand_scale = register_buffer("from_hand_scale", torch::zeros({hand_dim}));
     from_hand_shift = register_buffer("from_hand_shift", torch::zeros({hand_dim}));
   } else {
-    external = register_module("external", Mlp(info.state_dim + info.action_dim, info.hidden, info.state_dim));
+    external = register_module("external",
+                               Mlp(info.state_dim + info.action_dim + velocity_width, info.hidden, info.state_dim));
   }
 }
 
@@ -114,20 +126,31 @@ torch::Tensor InHandNetImpl::handOutputToState(const torch::Tensor& hand_next_n)
   return hand_next_n * from_hand_scale + from_hand_shift;
 }
 
-torch::Tensor InHandNetImpl::forward(const torch::Tensor& state_n, const torch::Tensor& action) {
+torch::Tensor InHandNetImpl::forward(const torch::Tensor& state_n, const torch::Tensor& action,
+                                     const torch::Tensor& velocity_n) {
+  std::vector<torch::Tensor> extra;
+  if (velocity_input) extra.push_back((velocity_n.defined() ? velocity_n : torch::zeros_like(state_n)) * velocity_scale);
   if (!factorized) {
-    const torch::Tensor out = external->forward(torch::cat({state_n, action}, 1));
+    std::vector<torch::Tensor> in = {state_n, action};
+    in.insert(in.end(), extra.begin(), extra.end());
+    const torch::Tensor out = external->forward(torch::cat(in, 1));
     return residual ? state_n + out : out;
   }
   const torch::Tensor hand_next = handOutputToState(hand->forward(torch::cat({handInput(state_n), action}, 1)));
   const torch::Tensor base = torch::cat({hand_next, state_n.slice(1, hand_dim)}, 1);
-  const torch::Tensor out = external->forward(base);
+  std::vector<torch::Tensor> in = {base};
+  in.insert(in.end(), extra.begin(), extra.end());
+  const torch::Tensor out = external->forward(extra.empty() ? base : torch::cat(in, 1));
   return residual ? base + out : out;
 }
 
 namespace {
 // hand_n = (s - hm) / hs with s = s_n * sd + m  =>  hand_n = s_n * (sd / hs) + (m - hm) / hs
 void setHandMaps(InHandNetImpl& net, const InHandModelInfo& info, const nlohmann::json& hand_info) {
+  if (net.velocity_input) {
+    torch::NoGradGuard no_grad;
+    for (int k = 0; k < net.state_dim; ++k) net.velocity_scale[k] = info.state_std[k] / info.velocity_std[k];
+  }
   if (!net.factorized) return;
   const auto hm = hand_info.at("state_mean").get<std::vector<float>>();
   const auto hs = hand_info.at("state_std").get<std::vector<float>>();
@@ -223,12 +246,14 @@ void checkInHandData(const TransitionSet& data, const std::string& what, const s
 
 // ------------------------------------------------------------------ loss
 torch::Tensor inhandMultiStepLoss(InHandNet& net, const torch::Tensor& s0_n, const torch::Tensor& actions,
-                                  const torch::Tensor& targets_n, double discount) {
+                                  const torch::Tensor& targets_n, double discount, const torch::Tensor& velocity0_n) {
   const int64_t horizon = actions.size(1);
-  torch::Tensor s = s0_n, total = torch::zeros({}, s0_n.options());
+  torch::Tensor s = s0_n, v = velocity0_n, total = torch::zeros({}, s0_n.options());
   double weights = 0, w = 1;
   for (int64_t t = 0; t < horizon; ++t) {
-    s = net->forward(s, actions.select(1, t));  // on its own predictions
+    const torch::Tensor next = net->forward(s, actions.select(1, t), v);  // on its own predictions
+    if (net->velocity_input) v = next - s;
+    s = next;
     total = total + w * (s - targets_n.select(1, t)).pow(2).sum(1).mean();
     weights += w;
     w *= discount;
@@ -241,6 +266,7 @@ namespace {
 
 struct Windows {
   torch::Tensor states_n, actions, next_n, next_m, starts;
+  torch::Tensor velocity_n;  // per row: its state minus the episode's previous one (normalised), 0 at a start
 };
 
 Windows toWindows(const TransitionSet& d, const torch::Tensor& mean, const torch::Tensor& std_, int horizon) {
@@ -253,6 +279,15 @@ Windows toWindows(const TransitionSet& d, const torch::Tensor& mean, const torch
   w.next_m = from(d.next_states, d.state_dim);
   w.next_n = (w.next_m - mean) / std_;
   w.actions = from(d.actions, d.action_dim);
+  w.velocity_n = torch::zeros_like(w.states_n);
+  if (n > 1) {
+    std::vector<float> follows(n - 1);  // row i + 1 is the next step of row i's episode
+    for (int64_t i = 1; i < n; ++i) {
+      follows[i - 1] = d.episodes[i] == d.episodes[i - 1] && d.steps[i] == d.steps[i - 1] + 1 ? 1.f : 0.f;
+    }
+    w.velocity_n.slice(0, 1).copy_((w.states_n.slice(0, 1) - w.states_n.slice(0, 0, n - 1)) *
+                                   torch::tensor(follows).unsqueeze(1));
+  }
   std::vector<int64_t> starts;
   for (size_t s : windowStarts(d, horizon)) starts.push_back(static_cast<int64_t>(s));
   w.starts = torch::tensor(starts, torch::kInt64);
@@ -262,7 +297,7 @@ Windows toWindows(const TransitionSet& d, const torch::Tensor& mean, const torch
 torch::Tensor windowLoss(InHandNet& net, const Windows& w, const torch::Tensor& idx, int horizon, double discount) {
   const torch::Tensor rows = idx.unsqueeze(1) + torch::arange(horizon, torch::kInt64).unsqueeze(0);
   return inhandMultiStepLoss(net, w.states_n.index_select(0, idx), w.actions.index({rows}), w.next_n.index({rows}),
-                             discount);
+                             discount, w.velocity_n.index_select(0, idx));
 }
 
 }  // namespace
@@ -281,6 +316,7 @@ InHandLearner::InHandLearner(InHandMethod method, const std::string& task, const
   info_.frames_per_step = frames_per_step;
   info_.hidden = hidden;
   info_.residual = config_.residual;
+  info_.velocity_input = config_.velocity_input;
   if (isFactorized(method)) {
     if (!hand_model) throw Error("method '" + inhandMethodName(method) + "' needs the pretrained hand model");
     checkInHandHandModel(*hand_model, frames_per_step, "the hand model", hand);
@@ -334,6 +370,15 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
     const torch::Tensor mean = s.mean(0), std_ = s.std(0).clamp_min(1e-3);
     info_.state_mean.assign(mean.data_ptr<float>(), mean.data_ptr<float>() + sd);
     info_.state_std.assign(std_.data_ptr<float>(), std_.data_ptr<float>() + sd);
+    if (info_.velocity_input) {
+      // the spread of one step's change, floored at 2 % of the state's own (in-hand data: 6-18 %):
+      // a dimension that hardly moves would otherwise amplify its predicted changes' noise
+      const torch::Tensor change =
+          torch::from_blob(train_set.next_states.data(), {n, sd}, torch::kFloat32) -
+          torch::from_blob(train_set.states.data(), {n, sd}, torch::kFloat32);
+      const torch::Tensor vstd = torch::max(change.std(0), 0.02 * std_);
+      info_.velocity_std.assign(vstd.data_ptr<float>(), vstd.data_ptr<float>() + sd);
+    }
     setHandMaps(*net_, info_, info_.hand_model);
   }
   const torch::Tensor mean = torch::tensor(info_.state_mean), std_ = torch::tensor(info_.state_std);
@@ -384,8 +429,10 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
   if (va.starts.size(0) > 0) r.validation_loss = windowLoss(net_, va, va.starts, h, config_.discount).item<double>();
   if (va1.starts.size(0) > 0) {
     const torch::Tensor idx = va1.starts;
-    const torch::Tensor pred =
-        net_->forward(va1.states_n.index_select(0, idx), va1.actions.index_select(0, idx)) * std_ + mean;
+    const torch::Tensor pred = net_->forward(va1.states_n.index_select(0, idx), va1.actions.index_select(0, idx),
+                                             va1.velocity_n.index_select(0, idx)) *
+                                   std_ +
+                               mean;
     const torch::Tensor err = pred - va1.next_m.index_select(0, idx);
     r.validation_object_mae_m = err.slice(1, pb, pe).norm(2, 1).mean().item<double>();
     r.validation_axis_mae = err.slice(1, ob, oe).norm(2, 1).mean().item<double>();
@@ -396,8 +443,12 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
   const Windows va7 = toWindows(val_set, mean, std_, 7);
   if (va7.starts.size(0) > 0) {
     const torch::Tensor idx = va7.starts;
-    torch::Tensor s = va7.states_n.index_select(0, idx);
-    for (int t = 0; t < 7; ++t) s = net_->forward(s, va7.actions.index_select(0, idx + t));
+    torch::Tensor s = va7.states_n.index_select(0, idx), v = va7.velocity_n.index_select(0, idx);
+    for (int t = 0; t < 7; ++t) {
+      const torch::Tensor next = net_->forward(s, va7.actions.index_select(0, idx + t), v);
+      v = next - s;
+      s = next;
+    }
     const torch::Tensor last = va7.next_m.index_select(0, idx + 6);
     r.validation_axis_mae_h7 = ((s * std_ + mean) - last).slice(1, ob, oe).norm(2, 1).mean().item<double>();
     r.static_axis_mae_h7 =
@@ -412,6 +463,7 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
                     {"discount", config_.discount},
                     {"weight_decay", config_.weight_decay},
                     {"hand_frozen", info_.method == InHandMethod::kOurs},
+                    {"velocity_input", info_.velocity_input},
                     {"train_loss", r.train_loss},
                     {"validation_loss", r.validation_loss},
                     {"validation_object_error_m", r.validation_object_mae_m},
@@ -467,7 +519,8 @@ void InHandLearner::save(const std::string& path) {
                              {"validation_fraction", config_.validation_fraction},
                              {"seed", config_.seed},
                              {"threads", config_.threads},
-                             {"residual", config_.residual}}}};
+                             {"residual", config_.residual},
+                             {"velocity_input", config_.velocity_input}}}};
   writeContainer(path, header, netBlob(net_, optimizer_.get()));
 }
 
@@ -490,6 +543,7 @@ InHandLearner InHandLearner::restore(const std::string& path) {
     l.config_.seed = c.at("seed");
     l.config_.threads = c.at("threads");
     l.config_.residual = l.info_.residual;  // the net's, whatever the checkpoint's config says
+    l.config_.velocity_input = l.info_.velocity_input;
     l.calls_ = h.at("calls");
   } catch (const nlohmann::json::exception& e) {
     throw Error(path + ": malformed in-hand checkpoint (" + e.what() + ")");
@@ -526,9 +580,12 @@ torch::Tensor LearnedInHandModel::denormalise(const torch::Tensor& s_n) const {
   return s_n * torch::tensor(info.state_std) + torch::tensor(info.state_mean);
 }
 
-torch::Tensor LearnedInHandModel::predictNext(const torch::Tensor& states, const torch::Tensor& actions) {
+torch::Tensor LearnedInHandModel::predictNext(const torch::Tensor& states, const torch::Tensor& actions,
+                                              const torch::Tensor& previous_states) {
   torch::NoGradGuard no_grad;
-  return denormalise(net->forward(normalise(states), actions.clamp(-1.0, 1.0)));
+  const torch::Tensor s_n = normalise(states);
+  const torch::Tensor v_n = previous_states.defined() ? s_n - normalise(previous_states) : torch::Tensor();
+  return denormalise(net->forward(s_n, actions.clamp(-1.0, 1.0), v_n));
 }
 
 }  // namespace modex::learn

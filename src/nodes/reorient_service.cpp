@@ -156,6 +156,7 @@ bool ReorientService::onReorient(modex::Reorient::Request& req, modex::Reorient:
     const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(req.timeout > 0 ? req.timeout : 1e9);
     res.start_cos = obj.cos;
     ++episode_;
+    planner.resetEpisode();  // a new episode: no plan and no previous state carried over
     int steps = 0;
     std::string why = "the episode ended";
     while (true) {

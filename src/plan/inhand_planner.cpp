@@ -15,7 +15,9 @@ InHandDynamics::InHandDynamics(std::shared_ptr<learn::LearnedInHandModel> model,
   auto& net = *model_->net;
   factorized_ = net.factorized;
   residual_ = net.residual;
+  velocity_input_ = net.velocity_input;
   state_dim_ = model_->info.state_dim;
+  start_velocity_n_ = torch::zeros({1, state_dim_});
   hand_dim_ = model_->info.layout().hand_dim;
   mean_ = torch::tensor(model_->info.state_mean);
   std_ = torch::tensor(model_->info.state_std);
@@ -26,14 +28,27 @@ InHandDynamics::InHandDynamics(std::shared_ptr<learn::LearnedInHandModel> model,
     w.hand = DenseStack(net.hand, {hand_dim_, a});
     w.hand.foldInputAffine(0, net.to_hand_scale, net.to_hand_shift);
     w.hand.foldOutputAffine(net.from_hand_scale, net.from_hand_shift);
-    w.external = DenseStack(net.external, {hand_dim_, state_dim_ - hand_dim_});
+    w.external = velocity_input_ ? DenseStack(net.external, {hand_dim_, state_dim_ - hand_dim_, state_dim_})
+                                 : DenseStack(net.external, {hand_dim_, state_dim_ - hand_dim_});
   } else {
-    w.external = DenseStack(net.external, {state_dim_, a});
+    w.external = velocity_input_ ? DenseStack(net.external, {state_dim_, a, state_dim_})
+                                 : DenseStack(net.external, {state_dim_, a});
   }
+  // the velocity input's scale folded in: the rollouts pass the normalised change
+  if (velocity_input_) w.external.foldInputAffine(2, net.velocity_scale, torch::zeros({state_dim_}));
   for (int t = 0; t < threads; ++t) {
     workspaces_.push_back({factorized_ ? w.hand.workspace() : DenseStack(), w.external.workspace(), torch::Tensor()});
   }
   pool_ = std::make_unique<PartPool>(threads);
+}
+
+void InHandDynamics::setStartVelocity(const Eigen::VectorXd& change) {
+  if (change.size() != state_dim_ || !change.allFinite()) {
+    throw Error("in-hand dynamics: the start velocity has " + std::to_string(change.size()) +
+                " values or a non-finite one, expected " + std::to_string(state_dim_) + " finite ones");
+  }
+  const Eigen::VectorXf c = change.cast<float>();
+  start_velocity_n_ = (torch::from_blob(const_cast<float*>(c.data()), {1, state_dim_}) / std_).clone();
 }
 
 double InHandDynamics::flopsPerStep() const {
@@ -47,21 +62,34 @@ void InHandDynamics::rolloutPart(Workspace& w, const torch::Tensor& start_n, con
   if (!w.state_n.defined() || w.state_n.size(0) < n) w.state_n = torch::empty({n, state_dim_});
   const torch::Tensor state = w.state_n.narrow(0, 0, n);  // grown, never shrunk: no allocation per call
   state.copy_(start_n.expand({n, state_dim_}));
+  torch::Tensor previous, velocity;
+  if (velocity_input_) {
+    if (!w.velocity_n.defined() || w.velocity_n.size(0) < n) {
+      w.velocity_n = torch::empty({n, state_dim_});
+      w.previous_n = torch::empty({n, state_dim_});
+    }
+    velocity = w.velocity_n.narrow(0, 0, n);
+    previous = w.previous_n.narrow(0, 0, n);
+    velocity.copy_(start_velocity_n_.expand({n, state_dim_}));
+  }
   for (int64_t t = 0; t < h; ++t) {
     const torch::Tensor a = actions.select(1, t);
     const torch::Tensor* out;
+    if (velocity_input_) previous.copy_(state);
     if (factorized_) {
       const torch::Tensor& hand_next = w.hand.run({state.slice(1, 0, hd), a});
-      out = &w.external.run({hand_next, state.slice(1, hd)});
+      out = velocity_input_ ? &w.external.run({hand_next, state.slice(1, hd), velocity})
+                            : &w.external.run({hand_next, state.slice(1, hd)});
       if (residual_) state.slice(1, 0, hd).copy_(hand_next);  // the change is to [predicted hand, object]
     } else {
-      out = &w.external.run({state, a});
+      out = velocity_input_ ? &w.external.run({state, a, velocity}) : &w.external.run({state, a});
     }
     if (residual_) {
       state.add_(*out);
     } else {
       state.copy_(*out);
     }
+    if (velocity_input_) torch::sub_out(velocity, state, previous);
     torch::Tensor step = traj.select(1, t);
     torch::addcmul_out(step, mean_, state, std_);  // denormalised: state * std + mean
   }
@@ -278,6 +306,7 @@ void RotationSimDynamics::rollout(const torch::Tensor&, const torch::Tensor& act
 void InHandMpc::reseed(std::uint64_t seed) {
   cfg_.seed = seed;
   cem_ = std::make_unique<CemOptimizer>(cfg_);
+  previous_state_.resize(0);
 }
 
 Eigen::VectorXd InHandMpc::act(const Eigen::VectorXd& state, const Eigen::Vector3d& goal_position,
@@ -298,6 +327,11 @@ Eigen::VectorXd InHandMpc::act(const Eigen::VectorXd& state, Cost& cost, PlanRes
     throw Error("in-hand state has " + std::to_string(state.size()) + " values, expected " + std::to_string(dim));
   }
   if (!state.allFinite()) throw Error("in-hand planner: the state is not finite");
+  if (learned_ && learned_->velocityInput()) {
+    learned_->setStartVelocity(previous_state_.size() == dim ? Eigen::VectorXd(state - previous_state_)
+                                                             : Eigen::VectorXd::Zero(dim));
+  }
+  previous_state_ = state;
   const Eigen::VectorXf s = state.cast<float>();
   const torch::Tensor start = torch::from_blob(const_cast<float*>(s.data()), {dim}).clone();
   PlanResult r = cem_->plan(start, *dynamics_, cost, nullptr);

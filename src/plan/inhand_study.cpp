@@ -291,6 +291,7 @@ nlohmann::json InHandLoopConfig::toJson() const {
           {"axis", env.axis == InHandAxis::kUnit ? "unit" : "authors_scaled"}};
   // only when set: runs begun before residual nets existed (absolute ones) keep their fingerprint
   if (train.residual) j["residual"] = true;
+  if (train.velocity_input) j["velocity_input"] = true;
   return j;
 }
 
@@ -551,8 +552,8 @@ InHandIterationRow runInHandSimCem(const InHandLoopConfig& given, int threads, c
   fs::create_directories(dir);
   nlohmann::json fingerprint = cfg.toJson();
   fingerprint["method"] = "sim_cem";
-  for (const char* k : {"hidden", "epochs", "batch_size", "learning_rate", "horizon", "discount", "residual", "renormalise",
-                        "initial_random_episodes", "random_episodes"}) {
+  for (const char* k : {"hidden", "epochs", "batch_size", "learning_rate", "horizon", "discount", "residual", "velocity_input",
+                        "renormalise", "initial_random_episodes", "random_episodes"}) {
     fingerprint.erase(k);  // no learning: these do not change the result
   }
   nlohmann::json episodes = nlohmann::json::array();

@@ -76,6 +76,7 @@ plan::InHandLoopConfig loopConfig(const Args& args, const std::string& task, con
   c.planner.execute_mean = execute == "mean";
   c.planner.warm_start = args.flag("warm-start", c.planner.warm_start);
   c.train.residual = args.flag("residual", true);
+  c.train.velocity_input = args.flag("velocity", false);
   applyVariant(args, &c);
   c.hand_model_path = args.get("hand-model", (runs / "hand_model.modex").string());
   c.run_dir = (runs / (task + "_" + method + "_s" + std::to_string(seed))).string();
@@ -482,6 +483,7 @@ int trainInHand(const Args& args) {
   tc.learning_rate = args.number("lr", tc.learning_rate);
   tc.threads = plan::checkedThreads(args.number("threads", 1), "--threads");
   tc.residual = args.flag("residual", true);
+  tc.velocity_input = args.flag("velocity", false);
   // the MPC episodes' planner, checked before any training
   plan::PlannerConfig pc = plan::inhandPlannerConfig();
   pc.samples = static_cast<int>(args.number("samples", pc.samples));
@@ -506,8 +508,9 @@ int trainInHand(const Args& args) {
     hand = std::make_unique<learn::InternalModel>(learn::loadModel(hp));
   }
   learn::InHandLearner learner(method, task, learn::defaultInHandHidden(method, task), hand.get(), tc);
-  std::printf("train inhand: %s (%s), %zu transitions, %d epochs\n", learn::inhandMethodName(method).c_str(),
-              tc.residual ? "residual" : "absolute", data.size(), tc.epochs);
+  std::printf("train inhand: %s (%s%s), %zu transitions, %d epochs\n", learn::inhandMethodName(method).c_str(),
+              tc.residual ? "residual" : "absolute", tc.velocity_input ? ", velocity input" : "", data.size(),
+              tc.epochs);
   const learn::InHandTrainReport r = learner.train(data, false, [](int e, int n, double loss, double s) {
     if (e % 5 == 0 || e == n) std::printf("  epoch %d/%d: train loss %.4f (%.0f s)\n", e, n, loss, s);
     std::fflush(stdout);

@@ -46,6 +46,13 @@ struct InHandModelInfo {
   // predicts "nothing moves", which a small object step is close to. Files without
   // the field are absolute (written before it existed).
   bool residual = false;
+  // The state's change over the previous step as an extra input of the external
+  // (or monolithic) net: the 21-d state has no velocities, so a net without it cannot
+  // tell an object at rest from one in flight (an option beyond the paper; files
+  // without the field have none). velocity_std: the change's spread, per dimension,
+  // which scales that input.
+  bool velocity_input = false;
+  std::vector<float> velocity_std;
   std::vector<float> state_mean, state_std;  // per state dimension
   nlohmann::json hand_model;  // factorized: the info of the hand model it was built on (and its file)
   nlohmann::json training, provenance;
@@ -55,22 +62,28 @@ struct InHandModelInfo {
   static InHandModelInfo fromJson(const nlohmann::json& j, const std::string& where);
 };
 
-// The network in normalised state space: next_n = f(state_n, action).
+// The network in normalised state space: next_n = f(state_n, action[, velocity_n]),
+// velocity_n = state_n - previous state_n (zero at an episode's first step).
 struct InHandNetImpl : torch::nn::Module {
   // The layers only: factorized methods need the hand model's architecture
   // (its weights come from the caller: a copy of the pretrained model, or a
   // saved file); monolithic ones get hand_architecture = nullptr.
   InHandNetImpl(const InHandModelInfo& info, const ModelInfo* hand_architecture);
-  torch::Tensor forward(const torch::Tensor& state_n, const torch::Tensor& action);
+  // velocity_n: [N, S], used by a velocity-input net (undefined: zero), ignored by others
+  torch::Tensor forward(const torch::Tensor& state_n, const torch::Tensor& action,
+                        const torch::Tensor& velocity_n = torch::Tensor());
   // The hand model's own normalisation, as affine maps from and to this model's:
   // hand_n = state_n[:hand_dim] * to_hand_scale + to_hand_shift, and back.
   torch::Tensor handInput(const torch::Tensor& state_n) const;
   torch::Tensor handOutputToState(const torch::Tensor& hand_next_n) const;
 
-  bool factorized = false, residual = false;
-  int hand_dim = 0;  // the hand part of the state (the layout's)
-  Mlp hand{nullptr}, external{nullptr};  // monolithic: external alone, over [state_n, action]
+  bool factorized = false, residual = false, velocity_input = false;
+  int hand_dim = 0, state_dim = 0;  // the hand part of the state (the layout's), the whole state
+  // monolithic: external alone, over [state_n, action (, velocity)]; factorized: over
+  // [predicted hand, object (, velocity)]
+  Mlp hand{nullptr}, external{nullptr};
   torch::Tensor to_hand_scale, to_hand_shift, from_hand_scale, from_hand_shift;
+  torch::Tensor velocity_scale;  // velocity input = velocity_n * velocity_scale (= state_std / velocity_std)
 };
 TORCH_MODULE(InHandNet);
 
@@ -93,6 +106,7 @@ struct InHandTrainConfig {
   std::uint64_t seed = 0;
   int threads = 1;
   bool residual = true;      // a fresh model's net predicts the change of the state (InHandModelInfo::residual)
+  bool velocity_input = false;  // a fresh model's net sees the previous step's change (InHandModelInfo::velocity_input)
   void validate() const;
 };
 
@@ -165,8 +179,10 @@ struct LearnedInHandModel {
   InHandNet net{nullptr};
   torch::Tensor normalise(const torch::Tensor& s) const;
   torch::Tensor denormalise(const torch::Tensor& s_n) const;
-  // states [N, state_dim], actions [N, action_dim] ([-1, 1]) -> next states [N, state_dim]
-  torch::Tensor predictNext(const torch::Tensor& states, const torch::Tensor& actions);
+  // states [N, state_dim], actions [N, action_dim] ([-1, 1]) -> next states [N, state_dim];
+  // previous_states (a velocity-input model: the states one step before; undefined: at rest)
+  torch::Tensor predictNext(const torch::Tensor& states, const torch::Tensor& actions,
+                            const torch::Tensor& previous_states = torch::Tensor());
 };
 // Throws modex::Error naming the problem (missing, corrupt, not an in-hand model, another version).
 LearnedInHandModel loadLearnedInHandModel(const std::string& path);
@@ -176,8 +192,10 @@ LearnedInHandModel loadLearnedInHandModel(const std::string& path);
 void checkInHandData(const TransitionSet& data, const std::string& what, const std::string& hand = "");
 
 // The discounted multi-step loss of a window batch through `net` (exposed for tests):
-// s0_n [B, S], actions [B, H, A], targets_n [B, H, S].
+// s0_n [B, S], actions [B, H, A], targets_n [B, H, S]; velocity0_n [B, S] the change
+// into s0 (a velocity-input net; then each step's is its own prediction's change).
 torch::Tensor inhandMultiStepLoss(InHandNet& net, const torch::Tensor& s0_n, const torch::Tensor& actions,
-                                  const torch::Tensor& targets_n, double discount);
+                                  const torch::Tensor& targets_n, double discount,
+                                  const torch::Tensor& velocity0_n = torch::Tensor());
 
 }  // namespace modex::learn

@@ -25,16 +25,22 @@ class InHandDynamics : public Dynamics {
   void rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* trajectory) override;
   double flopsPerStep() const;  // one sample, one step, both networks
   const learn::LearnedInHandModel& model() const { return *model_; }
+  // A velocity-input model: the state's change over the step before the rollouts'
+  // start (raw units; zero at an episode's first step), until set again.
+  bool velocityInput() const { return velocity_input_; }
+  void setStartVelocity(const Eigen::VectorXd& change);
+  const torch::Tensor& startVelocityNormalised() const { return start_velocity_n_; }
 
  private:
   struct Workspace {
     DenseStack hand, external;
-    torch::Tensor state_n;
+    torch::Tensor state_n, previous_n, velocity_n;
   };
   void rolloutPart(Workspace& w, const torch::Tensor& start_n, const torch::Tensor& actions, torch::Tensor traj);
 
   std::shared_ptr<learn::LearnedInHandModel> model_;
-  bool factorized_ = false, residual_ = false;  // as the net (learn::InHandNetImpl)
+  bool factorized_ = false, residual_ = false, velocity_input_ = false;  // as the net (learn::InHandNetImpl)
+  torch::Tensor start_velocity_n_;  // [1, S]
   int state_dim_ = 0, hand_dim_ = 0;
   std::vector<Workspace> workspaces_;  // one per thread
   std::unique_ptr<PartPool> pool_;
@@ -144,8 +150,13 @@ class InHandMpc {
   // Any cost over the dynamics' states (the XHAND's RotationCost); modex::Error for a
   // wrong-sized or non-finite state.
   Eigen::VectorXd act(const Eigen::VectorXd& state, Cost& cost, PlanResult* result = nullptr);
+  // Both start a new episode: the CEM's memory and the previous state (a velocity-input
+  // model's input: the change between two calls of act()) are forgotten.
   void reseed(std::uint64_t seed);
-  void resetEpisode() { cem_->resetMemory(); }
+  void resetEpisode() {
+    cem_->resetMemory();
+    previous_state_.resize(0);
+  }
   // The learned model's dynamics; modex::Error for SIM+CEM's.
   InHandDynamics& dynamics();
   const PlannerConfig& config() const { return cfg_; }
@@ -156,6 +167,7 @@ class InHandMpc {
   std::unique_ptr<Dynamics> dynamics_;
   InHandDynamics* learned_ = nullptr;
   std::unique_ptr<CemOptimizer> cem_;
+  Eigen::VectorXd previous_state_;  // the state of the last act() in this episode (empty: none yet)
 };
 
 }  // namespace modex::plan
