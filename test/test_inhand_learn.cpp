@@ -718,3 +718,40 @@ TEST(InHandLearn, AVelocityInputPredictsMotionTheStateAloneCannotShow) {
     EXPECT_LT(error[1], 0.5 * error[0]) << "seed " << seed;
   }
 }
+
+// The loss's object weight: each dimension's squared error weighed as given (the object's
+// position and axis by object_weight, the fingertips by 1); 1 is the paper's loss exactly.
+TEST(InHandLearn, TheObjectWeightWeighsTheObjectsDimensionsInTheLoss) {
+  learn::InHandTrainConfig cfg = quick(InHandMethod::kPddm, 1);
+  learn::InHandLearner l(InHandMethod::kPddm, "reorient8", {16}, nullptr, cfg);
+  l.train(randomData());
+  torch::manual_seed(4);
+  const torch::Tensor s0 = torch::randn({5, 21}), actions = torch::rand({5, 1, 39}) * 2 - 1,
+                      target = torch::randn({5, 1, 21});
+  {
+    torch::NoGradGuard no_grad;
+    l.net()->eval();
+    const torch::Tensor sq = (l.net()->forward(s0, actions.select(1, 0)) - target.select(1, 0)).pow(2);
+    torch::Tensor w = torch::ones({21});
+    w.slice(0, 15, 21).fill_(5.0);
+    const double plain = learn::inhandMultiStepLoss(l.net(), s0, actions, target, 0.95).item<double>();
+    const double weighed = learn::inhandMultiStepLoss(l.net(), s0, actions, target, 0.95, {}, w).item<double>();
+    EXPECT_NEAR(plain, sq.sum(1).mean().item<double>(), 1e-4 * plain);
+    EXPECT_NEAR(weighed, (sq.slice(1, 0, 15).sum(1) + 5 * sq.slice(1, 15, 21).sum(1)).mean().item<double>(),
+                1e-4 * weighed);
+    EXPECT_GT(weighed, plain);
+  }
+
+  // training with it records it, a checkpoint keeps it, and a bad weight is refused
+  cfg.object_weight = 5;
+  learn::InHandLearner heavy(InHandMethod::kPddm, "reorient8", {16}, nullptr, cfg);
+  heavy.train(randomData());
+  EXPECT_EQ(heavy.info().training.value("object_weight", 0.0), 5.0);
+  const fs::path ckpt = scratch("weighed.ckpt");
+  heavy.save(ckpt.string());
+  EXPECT_EQ(learn::InHandLearner::restore(ckpt.string()).config().object_weight, 5.0);
+  for (double bad : {0.0, -1.0, static_cast<double>(NAN)}) {
+    cfg.object_weight = bad;
+    EXPECT_THROW(learn::InHandLearner(InHandMethod::kPddm, "reorient8", {16}, nullptr, cfg), Error) << bad;
+  }
+}

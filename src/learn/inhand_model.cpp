@@ -211,6 +211,7 @@ void InHandTrainConfig::validate() const {
   require(weight_decay >= 0, "weight_decay must be >= 0");
   require(validation_fraction > 0 && validation_fraction < 1, "validation_fraction must be in (0, 1)");
   require(threads >= 1, "threads must be >= 1");
+  require(object_weight > 0 && std::isfinite(object_weight), "object_weight must be > 0");
 }
 
 InHandTrainConfig defaultInHandTrainConfig(InHandMethod method) {
@@ -246,7 +247,8 @@ void checkInHandData(const TransitionSet& data, const std::string& what, const s
 
 // ------------------------------------------------------------------ loss
 torch::Tensor inhandMultiStepLoss(InHandNet& net, const torch::Tensor& s0_n, const torch::Tensor& actions,
-                                  const torch::Tensor& targets_n, double discount, const torch::Tensor& velocity0_n) {
+                                  const torch::Tensor& targets_n, double discount, const torch::Tensor& velocity0_n,
+                                  const torch::Tensor& dim_weights) {
   const int64_t horizon = actions.size(1);
   torch::Tensor s = s0_n, v = velocity0_n, total = torch::zeros({}, s0_n.options());
   double weights = 0, w = 1;
@@ -254,7 +256,8 @@ torch::Tensor inhandMultiStepLoss(InHandNet& net, const torch::Tensor& s0_n, con
     const torch::Tensor next = net->forward(s, actions.select(1, t), v);  // on its own predictions
     if (net->velocity_input) v = next - s;
     s = next;
-    total = total + w * (s - targets_n.select(1, t)).pow(2).sum(1).mean();
+    const torch::Tensor sq = (s - targets_n.select(1, t)).pow(2);
+    total = total + w * (dim_weights.defined() ? sq * dim_weights : sq).sum(1).mean();
     weights += w;
     w *= discount;
   }
@@ -294,10 +297,11 @@ Windows toWindows(const TransitionSet& d, const torch::Tensor& mean, const torch
   return w;
 }
 
-torch::Tensor windowLoss(InHandNet& net, const Windows& w, const torch::Tensor& idx, int horizon, double discount) {
+torch::Tensor windowLoss(InHandNet& net, const Windows& w, const torch::Tensor& idx, int horizon, double discount,
+                         const torch::Tensor& dim_weights) {
   const torch::Tensor rows = idx.unsqueeze(1) + torch::arange(horizon, torch::kInt64).unsqueeze(0);
   return inhandMultiStepLoss(net, w.states_n.index_select(0, idx), w.actions.index({rows}), w.next_n.index({rows}),
-                             discount, w.velocity_n.index_select(0, idx));
+                             discount, w.velocity_n.index_select(0, idx), dim_weights);
 }
 
 }  // namespace
@@ -391,6 +395,12 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
   if (tr.starts.size(0) == 0) {
     throw Error("no window of " + std::to_string(h) + " consecutive steps in the in-hand training data");
   }
+  torch::Tensor dim_weights;  // undefined when all are 1: the paper's loss, exactly
+  if (config_.object_weight != 1.0) {
+    dim_weights = torch::ones({sd});
+    dim_weights.slice(0, pb, pe).fill_(config_.object_weight);
+    dim_weights.slice(0, ob, oe).fill_(config_.object_weight);
+  }
 
   const auto t0 = std::chrono::steady_clock::now();
   const int64_t n = tr.starts.size(0);
@@ -408,7 +418,7 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
     for (int64_t b = 0; b < n; b += config_.batch_size) {
       const torch::Tensor idx = perm.slice(0, b, std::min(n, b + config_.batch_size));
       optimizer_->zero_grad();
-      torch::Tensor loss = windowLoss(net_, tr, idx, h, config_.discount);
+      torch::Tensor loss = windowLoss(net_, tr, idx, h, config_.discount, dim_weights);
       loss.backward();
       optimizer_->step();
       loss_sum += loss.item<double>() * static_cast<double>(idx.size(0));
@@ -426,7 +436,9 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
   torch::NoGradGuard no_grad;
   r.train_windows = n;
   r.validation_windows = va.starts.size(0);
-  if (va.starts.size(0) > 0) r.validation_loss = windowLoss(net_, va, va.starts, h, config_.discount).item<double>();
+  if (va.starts.size(0) > 0) {
+    r.validation_loss = windowLoss(net_, va, va.starts, h, config_.discount, dim_weights).item<double>();
+  }
   if (va1.starts.size(0) > 0) {
     const torch::Tensor idx = va1.starts;
     const torch::Tensor pred = net_->forward(va1.states_n.index_select(0, idx), va1.actions.index_select(0, idx),
@@ -464,6 +476,7 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
                     {"weight_decay", config_.weight_decay},
                     {"hand_frozen", info_.method == InHandMethod::kOurs},
                     {"velocity_input", info_.velocity_input},
+                    {"object_weight", config_.object_weight},
                     {"train_loss", r.train_loss},
                     {"validation_loss", r.validation_loss},
                     {"validation_object_error_m", r.validation_object_mae_m},
@@ -520,7 +533,8 @@ void InHandLearner::save(const std::string& path) {
                              {"seed", config_.seed},
                              {"threads", config_.threads},
                              {"residual", config_.residual},
-                             {"velocity_input", config_.velocity_input}}}};
+                             {"velocity_input", config_.velocity_input},
+                             {"object_weight", config_.object_weight}}}};
   writeContainer(path, header, netBlob(net_, optimizer_.get()));
 }
 
@@ -544,6 +558,7 @@ InHandLearner InHandLearner::restore(const std::string& path) {
     l.config_.threads = c.at("threads");
     l.config_.residual = l.info_.residual;  // the net's, whatever the checkpoint's config says
     l.config_.velocity_input = l.info_.velocity_input;
+    l.config_.object_weight = c.value("object_weight", 1.0);  // checkpoints from before it: the paper's 1
     l.calls_ = h.at("calls");
   } catch (const nlohmann::json::exception& e) {
     throw Error(path + ": malformed in-hand checkpoint (" + e.what() + ")");

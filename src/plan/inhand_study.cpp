@@ -292,6 +292,7 @@ nlohmann::json InHandLoopConfig::toJson() const {
   // only when set: runs begun before residual nets existed (absolute ones) keep their fingerprint
   if (train.residual) j["residual"] = true;
   if (train.velocity_input) j["velocity_input"] = true;
+  if (train.object_weight != 1.0) j["object_weight"] = train.object_weight;
   return j;
 }
 
@@ -553,7 +554,7 @@ InHandIterationRow runInHandSimCem(const InHandLoopConfig& given, int threads, c
   nlohmann::json fingerprint = cfg.toJson();
   fingerprint["method"] = "sim_cem";
   for (const char* k : {"hidden", "epochs", "batch_size", "learning_rate", "horizon", "discount", "residual", "velocity_input",
-                        "renormalise", "initial_random_episodes", "random_episodes"}) {
+                        "object_weight", "renormalise", "initial_random_episodes", "random_episodes"}) {
     fingerprint.erase(k);  // no learning: these do not change the result
   }
   nlohmann::json episodes = nlohmann::json::array();

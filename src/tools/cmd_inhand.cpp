@@ -77,6 +77,7 @@ plan::InHandLoopConfig loopConfig(const Args& args, const std::string& task, con
   c.planner.warm_start = args.flag("warm-start", c.planner.warm_start);
   c.train.residual = args.flag("residual", true);
   c.train.velocity_input = args.flag("velocity", false);
+  c.train.object_weight = args.number("object-weight", 1.0);
   applyVariant(args, &c);
   c.hand_model_path = args.get("hand-model", (runs / "hand_model.modex").string());
   c.run_dir = (runs / (task + "_" + method + "_s" + std::to_string(seed))).string();
@@ -484,6 +485,8 @@ int trainInHand(const Args& args) {
   tc.threads = plan::checkedThreads(args.number("threads", 1), "--threads");
   tc.residual = args.flag("residual", true);
   tc.velocity_input = args.flag("velocity", false);
+  tc.object_weight = args.number("object-weight", 1.0);
+  tc.validate();  // named before any data are read
   // the MPC episodes' planner, checked before any training
   plan::PlannerConfig pc = plan::inhandPlannerConfig();
   pc.samples = static_cast<int>(args.number("samples", pc.samples));
@@ -508,9 +511,9 @@ int trainInHand(const Args& args) {
     hand = std::make_unique<learn::InternalModel>(learn::loadModel(hp));
   }
   learn::InHandLearner learner(method, task, learn::defaultInHandHidden(method, task), hand.get(), tc);
-  std::printf("train inhand: %s (%s%s), %zu transitions, %d epochs\n", learn::inhandMethodName(method).c_str(),
-              tc.residual ? "residual" : "absolute", tc.velocity_input ? ", velocity input" : "", data.size(),
-              tc.epochs);
+  std::printf("train inhand: %s (%s%s, object weight %g), %zu transitions, %d epochs\n",
+              learn::inhandMethodName(method).c_str(), tc.residual ? "residual" : "absolute",
+              tc.velocity_input ? ", velocity input" : "", tc.object_weight, data.size(), tc.epochs);
   const learn::InHandTrainReport r = learner.train(data, false, [](int e, int n, double loss, double s) {
     if (e % 5 == 0 || e == n) std::printf("  epoch %d/%d: train loss %.4f (%.0f s)\n", e, n, loss, s);
     std::fflush(stdout);

@@ -107,6 +107,10 @@ struct InHandTrainConfig {
   int threads = 1;
   bool residual = true;      // a fresh model's net predicts the change of the state (InHandModelInfo::residual)
   bool velocity_input = false;  // a fresh model's net sees the previous step's change (InHandModelInfo::velocity_input)
+  // The loss's weight on the object's dimensions (position and orientation), the hand's
+  // being 1: the cost sees only the object, while 15 of the 21 dims are fingertips
+  // (an option beyond the paper, which weighs all alike).
+  double object_weight = 1.0;
   void validate() const;
 };
 
@@ -193,9 +197,11 @@ void checkInHandData(const TransitionSet& data, const std::string& what, const s
 
 // The discounted multi-step loss of a window batch through `net` (exposed for tests):
 // s0_n [B, S], actions [B, H, A], targets_n [B, H, S]; velocity0_n [B, S] the change
-// into s0 (a velocity-input net; then each step's is its own prediction's change).
+// into s0 (a velocity-input net; then each step's is its own prediction's change);
+// dim_weights [S] weigh each dimension's squared error (undefined: all 1).
 torch::Tensor inhandMultiStepLoss(InHandNet& net, const torch::Tensor& s0_n, const torch::Tensor& actions,
                                   const torch::Tensor& targets_n, double discount,
-                                  const torch::Tensor& velocity0_n = torch::Tensor());
+                                  const torch::Tensor& velocity0_n = torch::Tensor(),
+                                  const torch::Tensor& dim_weights = torch::Tensor());
 
 }  // namespace modex::learn
