@@ -621,6 +621,50 @@ TEST(XhandBridgeNode, GeneratedCommandsAndServiceCallsNeverHurtTheBridge) {
   EXPECT_EQ(watch->bad_targets, 0u) << "joint targets non-finite or out of range reached the hand";
 }
 
+// ~send_on_command (the default): a command goes on the wire when it arrives. The /slow
+// bridge polls every 2 s; each command's reply (a state carrying that action) must come
+// back well inside the poll period, at a random phase of it (polled only: 0.75 of the
+// commands would wait over 0.5 s).
+TEST(XhandBridgeNode, ACommandGoesOnTheWireWithoutWaitingForTheNextPoll) {
+  ros::NodeHandle nh;
+  std::mutex m;
+  std::vector<std::pair<ros::WallTime, double>> replies;  // arrival, action[0]
+  ros::Subscriber sub = nh.subscribe<modex::HandState>("/slow/state", 50, [&](const modex::HandState::ConstPtr& st) {
+    std::lock_guard<std::mutex> l(m);
+    if (!st->action.empty()) replies.emplace_back(ros::WallTime::now(), st->action[0]);
+  });
+  ros::Publisher pub = nh.advertise<modex::HandCommand>("/slow/command", 10);
+  ASSERT_TRUE(waitUntil([&] { return pub.getNumSubscribers() > 0 && sub.getNumPublishers() > 0; }, 30.0));
+  ASSERT_TRUE(waitUntil([&] {
+    std::lock_guard<std::mutex> l(m);
+    return !replies.empty();
+  }, 30.0)) << "no state from the slow bridge";
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> phase(0.1, 1.9);
+  int trial = 0;
+  for (double a : {0.25, -0.35, 0.45, -0.15}) {
+    ros::WallDuration(phase(rng)).sleep();
+    modex::HandCommand c;
+    c.action.assign(12, a);
+    const ros::WallTime sent = ros::WallTime::now();
+    pub.publish(c);
+    double delay = -1;
+    waitUntil([&] {
+      std::lock_guard<std::mutex> l(m);
+      for (const auto& r : replies) {
+        if (r.first > sent && std::abs(r.second - a) < 1e-6) {
+          delay = (r.first - sent).toSec();
+          return true;
+        }
+      }
+      return false;
+    }, 5.0);
+    ASSERT_GE(delay, 0.0) << "command " << trial << " (" << a << ") never came back";
+    EXPECT_LT(delay, 0.5) << "command " << trial << " waited for the poll";
+    ++trial;
+  }
+}
+
 int main(int argc, char** argv) {
   ::testing::InitGoogleTest(&argc, argv);
   ros::init(argc, argv, "test_xhand_bridge");

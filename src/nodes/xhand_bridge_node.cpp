@@ -115,6 +115,10 @@ class XhandBridgeNode {
     rate_ = typedParam(pnh, "rate", 10.0);
     require(rate_ > 0 && std::isfinite(rate_), "rate", rate_, "a finite number of Hz > 0");
     max_temperature_ = typedParam(pnh, "max_temperature", 70.0);
+    // A command goes on the wire when it arrives, not at the next poll (up to a period
+    // later: 100 ms at 10 Hz, most of a 10 Hz loop's latency budget); at most one such
+    // exchange per half period (or per reply timeout, if longer), the latest command winning.
+    send_on_command_ = typedParam(pnh, "send_on_command", true);
     require(std::isfinite(max_temperature_), "max_temperature", max_temperature_, "finite (degC)");
 
     BridgeConfig cfg;
@@ -169,6 +173,7 @@ class XhandBridgeNode {
     // Unset, the reply timeout follows the rate; set, it is checked against it and the link.
     const double wire = minRoundTrip(*link);
     cfg.client.reply_timeout = typedParam(pnh, "reply_timeout", defaultReplyTimeout(rate_, wire));
+    reply_timeout_ = cfg.client.reply_timeout;
     const std::string timing = checkTiming(rate_, cfg.client.reply_timeout, *link);
     if (!timing.empty()) throw Error("parameter " + timing);
     const std::string world_frame = typedParam<std::string>(pnh, "world_frame", "world");
@@ -191,22 +196,42 @@ class XhandBridgeNode {
     updater_.add("control",
                  [this](diagnostic_updater::DiagnosticStatusWrapper& d) { fill(bridge_->controlReport(), d); });
     ROS_INFO("xhand_bridge_node: %s, hand id %d, %s Hz, reply timeout %s s (the frames take at least %s s on the "
-             "wire), watchdog %s s",
+             "wire), watchdog %s s, commands sent %s",
              bridge_->client().transport().describe().c_str(), hand_id, exact(rate_).c_str(),
-             exact(cfg.client.reply_timeout).c_str(), exact(wire).c_str(), exact(cfg.watchdog_timeout).c_str());
+             exact(cfg.client.reply_timeout).c_str(), exact(wire).c_str(), exact(cfg.watchdog_timeout).c_str(),
+             send_on_command_ ? "as they arrive" : "at the next poll");
   }
 
   void run() {
     using clock = std::chrono::steady_clock;
     const auto period = std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(1.0 / rate_));
     auto next = clock::now() + period;
+    auto last_cycle = clock::now() - period;
+    // the least time between two exchanges a command may start: a bus kept below its polling load
+    const auto gap = std::max<clock::duration>(
+        period / 2, std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(reply_timeout_)));
     bool was_connected = false;
+    auto wait = [](clock::duration d) {
+      ros::getGlobalCallbackQueue()->callAvailable(ros::WallDuration(std::chrono::duration<double>(d).count()));
+    };
     while (ros::ok()) {
+      bool on_command = false;
       for (auto now = clock::now(); now < next; now = clock::now()) {
-        ros::getGlobalCallbackQueue()->callAvailable(
-            ros::WallDuration(std::chrono::duration<double>(next - now).count()));
+        if (send_on_command_ && command_pending_) {
+          const auto allowed = last_cycle + gap;
+          if (now >= allowed) {
+            on_command = true;
+            break;
+          }
+          wait(std::min(next, allowed) - now);
+        } else {
+          wait(next - now);
+        }
       }
-      next += period;
+      command_pending_ = false;
+      last_cycle = clock::now();
+      // polled on time, or a command sent early: the next poll a period after this exchange
+      next = on_command ? last_cycle + period : next + period;
       const auto reading = bridge_->cycle();
       const auto& link = bridge_->client().stats();
       if (link.connected != was_connected) {
@@ -266,7 +291,9 @@ class XhandBridgeNode {
     if (!bridge_->command(msg->action, &why)) {
       ROS_WARN_THROTTLE(1.0, "xhand_bridge_node: command refused (%s) [%lu refused so far]", why.c_str(),
                         static_cast<unsigned long>(bridge_->controller().refused()));
+      return;
     }
+    command_pending_ = true;
   }
 
   bool onGetInfo(modex::GetHandInfo::Request&, modex::GetHandInfo::Response& res) {
@@ -295,6 +322,8 @@ class XhandBridgeNode {
   HandDescription description_;
   std::unique_ptr<XhandBridge> bridge_;
   double rate_ = 10.0, max_temperature_ = 70.0;
+  double reply_timeout_ = 0.05;
+  bool send_on_command_ = true, command_pending_ = false;
   diagnostic_updater::Updater updater_;
   ros::Publisher state_pub_, joint_pub_;
   ros::Subscriber command_sub_;
