@@ -230,8 +230,10 @@ class XhandBridgeNode {
       }
       command_pending_ = false;
       last_cycle = clock::now();
-      // polled on time, or a command sent early: the next poll a period after this exchange
-      next = on_command ? last_cycle + period : next + period;
+      // polled on time, or a command sent early: then the next poll 1.5 periods on, so that a
+      // planner commanding at the rate is never raced by a poll just before its command (which
+      // would make the command wait out the gap); without commands the polls resume
+      next = on_command ? last_cycle + period + period / 2 : next + period;
       const auto reading = bridge_->cycle();
       const auto& link = bridge_->client().stats();
       if (link.connected != was_connected) {
