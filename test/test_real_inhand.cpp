@@ -5,6 +5,7 @@
 //                               trained from its bags, and holding on a lost tag
 //   real_inhand_rehearsal.test  (Rehearsal.*) the rehearsal driver with tiny budgets:
 //                               every phase through every node, its CSV rows
+//   real_inhand_wire_fault.test (WireFault.*) the emulated hand on the wire, muted mid-rollout
 #include <geometry_msgs/Pose.h>
 #include <gtest/gtest.h>
 #include <ros/ros.h>
@@ -19,6 +20,7 @@
 #include <sstream>
 #include <thread>
 
+#include "modex/HandCommand.h"
 #include "modex/HandState.h"
 #include "modex/ObjectState.h"
 #include "modex/ResetHand.h"
@@ -313,6 +315,67 @@ TEST(Rehearsal, EveryPhaseRunsThroughTheNodesAndTheTrackerAgreesWithGroundTruth)
                         "explore_0000.bag", "explore_hand_0000.bag", "online_0000.bag"}) {
     EXPECT_TRUE(fs::exists(run_dir + "/" + f)) << f;
   }
+}
+
+// A hand that stops answering in the middle of a rollout on the wire (the emulator muted,
+// as a fault or a pulled cable would), launched by real_inhand_wire_fault.test: the loop
+// stops sending commands, holds ~rotate_max_held steps and ends naming the hand; every
+// transition it published has a new hand state at its end (none built on a stale one).
+TEST(WireFault, AHandThatStopsAnsweringIsHeldNotCommandedAndNoTransitionIsBuiltOnItsStaleState) {
+  ros::NodeHandle nh;
+  ros::AsyncSpinner spinner(2);
+  spinner.start();
+  std::vector<modex::Transition> hand_pairs;
+  std::vector<ros::WallTime> commands;
+  auto on_pair = [&](const modex::Transition::ConstPtr& m) {
+    std::lock_guard<std::mutex> l(seen.m);
+    hand_pairs.push_back(*m);
+  };
+  auto on_command = [&](const modex::HandCommand::ConstPtr&) {
+    std::lock_guard<std::mutex> l(seen.m);
+    commands.push_back(ros::WallTime::now());
+  };
+  ros::Subscriber s1 = nh.subscribe<modex::Transition>("/planner/rotate_hand_transitions", 1000,
+                                                       boost::function<void(const modex::Transition::ConstPtr&)>(on_pair));
+  ros::Subscriber s2 = nh.subscribe<modex::HandCommand>("/hand/command", 1000,
+                                                        boost::function<void(const modex::HandCommand::ConstPtr&)>(on_command));
+  ros::ServiceClient rotate = nh.serviceClient<modex::Rotate>("/planner/rotate");
+  ASSERT_TRUE(rotate.waitForExistence(ros::Duration(60)));
+  const int max_held = 5;  // the launch's ~rotate_max_held
+  modex::Rotate call;
+  call.request.random_actions = true;
+  call.request.max_steps = 300;
+  call.request.seed = 3;
+  bool called = false;
+  std::thread caller([&] {
+    // the tracker's first pose can take a moment: "cannot start" is retried
+    for (int attempt = 0; attempt < 20; ++attempt) {
+      called = rotate.call(call);
+      if (!called || call.response.success) break;
+      ros::WallDuration(0.5).sleep();
+    }
+  });
+  const bool going = waitFor([&] { return hand_pairs.size() >= 10; }, 60.0);
+  const ros::WallTime muted = ros::WallTime::now();
+  ros::param::set("/hand/xhand_emulator/fault/mute", true);
+  caller.join();
+  ros::param::set("/hand/xhand_emulator/fault/mute", false);
+  ASSERT_TRUE(going) << "no exploration on the wire hand: " << call.response.message;
+  ASSERT_TRUE(called);
+  ASSERT_TRUE(call.response.success) << call.response.message;
+  EXPECT_NE(call.response.message.find("stopped answering"), std::string::npos) << call.response.message;
+  EXPECT_LT(call.response.steps, 300) << "it ran on to max_steps against a silent hand";
+  EXPECT_EQ(call.response.held_steps, max_held) << call.response.message;
+  ros::WallDuration(0.3).sleep();
+  std::lock_guard<std::mutex> l(seen.m);
+  EXPECT_EQ(static_cast<int>(hand_pairs.size()), call.response.hand_transitions);
+  for (size_t k = 1; k < hand_pairs.size(); ++k) {
+    EXPECT_GT(hand_pairs[k].header.stamp, hand_pairs[k - 1].header.stamp)
+        << "transition " << k << " ends on a hand state no newer than the one before: a stale state";
+  }
+  int after = 0;
+  for (const auto& t : commands) after += t > muted + ros::WallDuration(0.05);
+  EXPECT_LE(after, 1) << "commands sent to the silent hand after it stopped answering";
 }
 
 }  // namespace

@@ -133,6 +133,7 @@ RotateService::Seen RotateService::observe(const ros::Time& after, bool lockstep
       s.object = object_;
       s.fresh = false;
       if (!after.isZero() && !(s.hand.header.stamp > after)) {
+        s.hand_answered = false;
         s.why = "no new hand state on " + hand_sub_.getTopic() + " within " + number(camera_wait) +
                 " s (the hand stopped answering: a fault, an e-stop, a cable?)";
       } else if (!have_object_) {
@@ -251,14 +252,22 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
       const double error = angleDifference(last_yaw, res.goal_yaw);
       if (!req.random_actions && seen.fresh && std::abs(error) <= kRotationSuccessRad) { why = "solved"; break; }
       if (res.steps >= max_steps) break;
-      if (planner && held_run >= max_held) { why = "held " + std::to_string(held_run) + " steps in a row (" + seen.why + ")"; break; }
+      if (held_run >= max_held) { why = "held " + std::to_string(held_run) + " steps in a row (" + seen.why + ")"; break; }
       if (*stop_) { why = "stopped by ~stop"; break; }
       if (ros::WallTime::now() > deadline) { why = "timeout"; break; }
       if (!ros::ok()) { why = "shutting down"; break; }
       std::vector<double> action;
       Eigen::VectorXd state;
       if (seen.fresh) state = rotationState(jointsOf(seen.hand), seen.object.u, seen.object.v, seen.object.yaw);
-      if (!planner) {  // exploration acts whatever the tracker sees: the hand model needs every step
+      if (!seen.hand_answered) {
+        // a silent hand is never commanded (a fault, an e-stop, a cable): hold and count, in
+        // exploration too; its stale state would make the next transition a false one
+        ++held_run;
+        ++res.held_steps;
+        ++step;
+        ROS_WARN_THROTTLE(1.0, "planner_node: rotate holding: %s", seen.why.c_str());
+      } else if (!planner) {  // exploration acts whatever the tracker sees: the hand model needs every step
+        held_run = 0;
         explore_action = explorationAction(explore_mode, explore_action, scale, &explore_hold, rng);
         action.assign(explore_action.data(), explore_action.data() + explore_action.size());
       } else if (seen.fresh) {
@@ -291,7 +300,13 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
       }
       const Seen next = observe(before, lockstep);
       ++res.steps;
-      if (!action.empty()) {
+      if (!action.empty() && !next.hand_answered) {
+        ++step;  // the step's outcome was never seen: no transition, and the next one starts anew
+        if (pair > 0) {
+          pair = 0;
+          ++episode_;
+        }
+      } else if (!action.empty()) {
         modex::Transition t;
         t.header.stamp = next.hand.header.stamp;
         t.hand = "xhand";

@@ -39,6 +39,7 @@ class RotateService {
     modex::HandState hand;
     modex::ObjectState object;
     bool fresh = false;  // the object visible and its state no older than ~rotate_max_pose_age
+    bool hand_answered = true;  // a hand state newer than the one before the step came (else: stale)
     std::string why;     // when not fresh
   };
   void onHand(const modex::HandState::ConstPtr& msg);
