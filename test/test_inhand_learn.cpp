@@ -653,12 +653,16 @@ TEST(InHandPlan, AVelocityInputModelRollsOutAsItsNetworkAndTheMpcFeedsItTheLastC
     const torch::Tensor expected = torch::from_blob(const_cast<float*>(c.data()), {1, 21}) / sd;
     EXPECT_TRUE(torch::allclose(mpc.dynamics().startVelocityNormalised(), expected, 1e-4, 1e-6));
     EXPECT_GT(expected.abs().max().item<double>(), 0.0) << "the hand moved";
-    mpc.reseed(5);  // a new episode
+    mpc.reseed(5);  // a new episode: s1 is forgotten (else the change to s0 would be seen)
+    mpc.act(s0, env.goalPosition(), env.goalAxis());
+    EXPECT_EQ(mpc.dynamics().startVelocityNormalised().abs().max().item<double>(), 0.0);
+    mpc.resetEpisode();  // and s0 here
     mpc.act(s1, env.goalPosition(), env.goalAxis());
     EXPECT_EQ(mpc.dynamics().startVelocityNormalised().abs().max().item<double>(), 0.0);
     mpc.act(s0, env.goalPosition(), env.goalAxis());
-    mpc.resetEpisode();
-    mpc.act(s0, env.goalPosition(), env.goalAxis());
+    EXPECT_GT(mpc.dynamics().startVelocityNormalised().abs().max().item<double>(), 0.0);
+    mpc.forgetPreviousState();  // a held step (planner_node's ~rotate on a lost tag)
+    mpc.act(s1, env.goalPosition(), env.goalAxis());
     EXPECT_EQ(mpc.dynamics().startVelocityNormalised().abs().max().item<double>(), 0.0);
   }
   // a checkpoint keeps it: a resumed run goes on with the same inputs

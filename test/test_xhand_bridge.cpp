@@ -622,16 +622,17 @@ TEST(XhandBridgeNode, GeneratedCommandsAndServiceCallsNeverHurtTheBridge) {
 }
 
 // ~send_on_command (the default): a command goes on the wire when it arrives. The /slow
-// bridge polls every 2 s; each command's reply (a state carrying that action) must come
-// back well inside the poll period, at a random phase of it (polled only: 0.75 of the
-// commands would wait over 0.5 s).
+// bridge polls every 5 s and lets a command start an exchange 2.5 s (half a period) after
+// the last one; each command here is sent 2.8-4.4 s after the last exchange, so polled only
+// it would wait at least 0.6 s for its reply (a state carrying that action), sent as it
+// arrives it comes back in milliseconds.
 TEST(XhandBridgeNode, ACommandGoesOnTheWireWithoutWaitingForTheNextPoll) {
   ros::NodeHandle nh;
   std::mutex m;
-  std::vector<std::pair<ros::WallTime, double>> replies;  // arrival, action[0]
+  std::vector<std::pair<ros::Time, double>> replies;  // the bridge's stamp (its exchange), action[0]
   ros::Subscriber sub = nh.subscribe<modex::HandState>("/slow/state", 50, [&](const modex::HandState::ConstPtr& st) {
     std::lock_guard<std::mutex> l(m);
-    if (!st->action.empty()) replies.emplace_back(ros::WallTime::now(), st->action[0]);
+    if (!st->action.empty()) replies.emplace_back(st->header.stamp, st->action[0]);
   });
   ros::Publisher pub = nh.advertise<modex::HandCommand>("/slow/command", 10);
   ASSERT_TRUE(waitUntil([&] { return pub.getNumSubscribers() > 0 && sub.getNumPublishers() > 0; }, 30.0));
@@ -639,14 +640,21 @@ TEST(XhandBridgeNode, ACommandGoesOnTheWireWithoutWaitingForTheNextPoll) {
     std::lock_guard<std::mutex> l(m);
     return !replies.empty();
   }, 30.0)) << "no state from the slow bridge";
+  auto last_exchange = [&] {
+    std::lock_guard<std::mutex> l(m);
+    ros::Time t;
+    for (const auto& r : replies) t = std::max(t, r.first);
+    return t;
+  };
   std::mt19937 rng(5);
-  std::uniform_real_distribution<double> phase(0.1, 1.9);
+  std::uniform_real_distribution<double> phase(2.8, 4.4);
   int trial = 0;
   for (double a : {0.25, -0.35, 0.45, -0.15}) {
-    ros::WallDuration(phase(rng)).sleep();
+    const ros::Time send_at = last_exchange() + ros::Duration(phase(rng));
+    while (ros::Time::now() < send_at) ros::WallDuration(0.005).sleep();
     modex::HandCommand c;
     c.action.assign(12, a);
-    const ros::WallTime sent = ros::WallTime::now();
+    const ros::Time sent = ros::Time::now();
     pub.publish(c);
     double delay = -1;
     waitUntil([&] {
@@ -658,9 +666,9 @@ TEST(XhandBridgeNode, ACommandGoesOnTheWireWithoutWaitingForTheNextPoll) {
         }
       }
       return false;
-    }, 5.0);
+    }, 10.0);
     ASSERT_GE(delay, 0.0) << "command " << trial << " (" << a << ") never came back";
-    EXPECT_LT(delay, 0.5) << "command " << trial << " waited for the poll";
+    EXPECT_LT(delay, 0.3) << "command " << trial << " waited for the poll";
     ++trial;
   }
 }

@@ -380,7 +380,7 @@ InHandTrainReport InHandLearner::train(const TransitionSet& all, bool renormalis
       const torch::Tensor change =
           torch::from_blob(train_set.next_states.data(), {n, sd}, torch::kFloat32) -
           torch::from_blob(train_set.states.data(), {n, sd}, torch::kFloat32);
-      const torch::Tensor vstd = torch::max(change.std(0), 0.02 * std_);
+      const torch::Tensor vstd = torch::max(torch::nan_to_num(change.std(0), 0.0), 0.02 * std_);  // one row: no spread
       info_.velocity_std.assign(vstd.data_ptr<float>(), vstd.data_ptr<float>() + sd);
     }
     setHandMaps(*net_, info_, info_.hand_model);

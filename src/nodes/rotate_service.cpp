@@ -265,6 +265,7 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
         ++held_run;
         ++res.held_steps;
         ++step;
+        if (planner) planner->forgetPreviousState();
         ROS_WARN_THROTTLE(1.0, "planner_node: rotate holding: %s", seen.why.c_str());
       } else if (!planner) {  // exploration acts whatever the tracker sees: the hand model needs every step
         held_run = 0;
@@ -289,6 +290,7 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
         ++held_run;
         ++res.held_steps;
         ++step;  // no transition for a held step: the hand's next one is not consecutive with the last
+        planner->forgetPreviousState();  // a velocity-input model's next change must not span the hold
         ROS_WARN_THROTTLE(1.0, "planner_node: rotate holding: %s", seen.why.c_str());
       }
       const ros::Time before = seen.hand.header.stamp;

@@ -157,6 +157,10 @@ class InHandMpc {
     cem_->resetMemory();
     previous_state_.resize(0);
   }
+  // After steps it did not plan (held: a lost tag), the last state it saw is not the one
+  // before the next: its change would span several steps, so it is forgotten (zero, as
+  // the training data's first step after a gap).
+  void forgetPreviousState() { previous_state_.resize(0); }
   // The learned model's dynamics; modex::Error for SIM+CEM's.
   InHandDynamics& dynamics();
   const PlannerConfig& config() const { return cfg_; }
