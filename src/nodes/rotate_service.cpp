@@ -259,19 +259,20 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
       std::vector<double> action;
       Eigen::VectorXd state;
       if (seen.fresh) state = rotationState(jointsOf(seen.hand), seen.object.u, seen.object.v, seen.object.yaw);
-      if (!seen.hand_answered) {
-        // a silent hand is never commanded (a fault, an e-stop, a cable): hold and count, in
-        // exploration too; its stale state would make the next transition a false one
+      // Hold (no new command) on a silent hand, in exploration too (a fault, an e-stop, a cable:
+      // its stale state would make the next transition a false one), and when planning from a
+      // lost or stale pose.
+      if (!seen.hand_answered || (planner && !seen.fresh)) {
         ++held_run;
         ++res.held_steps;
-        ++step;
-        if (planner) planner->forgetPreviousState();
+        ++step;  // no transition for a held step: the hand's next one is not consecutive with the last
+        if (planner) planner->forgetPreviousState();  // a velocity-input model's next change must not span the hold
         ROS_WARN_THROTTLE(1.0, "planner_node: rotate holding: %s", seen.why.c_str());
       } else if (!planner) {  // exploration acts whatever the tracker sees: the hand model needs every step
         held_run = 0;
         explore_action = explorationAction(explore_mode, explore_action, scale, &explore_hold, rng);
         action.assign(explore_action.data(), explore_action.data() + explore_action.size());
-      } else if (seen.fresh) {
+      } else {
         if (!lockstep) {
           std::lock_guard<std::mutex> lock(mutex_);
           res.pose_latency_ms.push_back(1e3 * (object_arrival_.toSec() - seen.object.header.stamp.toSec()));
@@ -286,12 +287,6 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
         }
         action.assign(a.data(), a.data() + a.size());
         held_run = 0;
-      } else {
-        ++held_run;
-        ++res.held_steps;
-        ++step;  // no transition for a held step: the hand's next one is not consecutive with the last
-        planner->forgetPreviousState();  // a velocity-input model's next change must not span the hold
-        ROS_WARN_THROTTLE(1.0, "planner_node: rotate holding: %s", seen.why.c_str());
       }
       const ros::Time before = seen.hand.header.stamp;
       execute(action, lockstep);
