@@ -537,3 +537,16 @@ TEST(EvalReach, BadInputIsRefusedBeforeAnyWork) {
   EXPECT_NE(help.find("usage: modex <subcommand>"), std::string::npos) << help;
   EXPECT_FALSE(std::filesystem::exists("/tmp/modex_never")) << "--help ran the study";
 }
+
+// This project's machines set OPENBLAS_CORETYPE=Haswell on AVX-512 CPUs: said, not changed.
+TEST(BlasKernel, AWarningOnlyWhenTheVariableHoldsAnAvx512CpuOnANarrowerKernel) {
+  EXPECT_NE(blasKernelWarningFor("Haswell", true).find("OPENBLAS_CORETYPE=Haswell"), std::string::npos);
+  EXPECT_NE(blasKernelWarningFor("ZEN", true), "");
+  EXPECT_NE(blasKernelWarningFor("Sandybridge", true), "");
+  EXPECT_EQ(blasKernelWarningFor("Haswell", false), "");    // the CPU has nothing wider
+  EXPECT_EQ(blasKernelWarningFor(nullptr, true), "");       // OpenBLAS picks for itself
+  EXPECT_EQ(blasKernelWarningFor("SkylakeX", true), "");
+  EXPECT_EQ(blasKernelWarningFor("cooperlake", true), "");
+  EXPECT_EQ(blasKernelWarningFor("SapphireRapids", true), "");
+  EXPECT_EQ(blasKernelWarning(), blasKernelWarningFor(std::getenv("OPENBLAS_CORETYPE"), cpuHasAvx512()));
+}

@@ -214,6 +214,7 @@ class PlannerNode {
     ROS_INFO("planner_node: hand '%s' (%d fingertips, %d actions), %s setting, %s MPC, %d planner threads (%s)",
              hand_.name.c_str(), hand_.state_dim / 3, hand_.action_dim, settingName(setting_).c_str(), mode_.c_str(),
              threads_, plan::mathThreadsDescription().c_str());
+    if (const std::string w = plan::blasKernelWarning(); !w.empty()) ROS_WARN("planner_node: %s", w.c_str());
   }
 
  private:

@@ -3,7 +3,9 @@
 #include <ATen/Parallel.h>
 #include <dlfcn.h>
 
+#include <cctype>
 #include <cmath>
+#include <cstdlib>
 #include <sstream>
 
 #include "modex/core/error.h"
@@ -57,6 +59,28 @@ std::string mathThreadsDescription() {
   }
   return d;
 }
+
+bool cpuHasAvx512() {
+  __builtin_cpu_init();  // libgcc's checks include XCR0's ZMM bits
+  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512cd") &&
+         __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq") &&
+         __builtin_cpu_supports("avx512vl");
+}
+
+std::string blasKernelWarningFor(const char* openblas_coretype, bool cpu_has_avx512) {
+  if (openblas_coretype == nullptr || !cpu_has_avx512) return "";
+  std::string core(openblas_coretype);
+  for (auto& c : core) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  // OpenBLAS's x86-64 AVX-512 kernels; any other name is an older, narrower one
+  for (const char* wide : {"skylakex", "cooperlake", "sapphirerapids"}) {
+    if (core == wide) return "";
+  }
+  return std::string("OPENBLAS_CORETYPE=") + openblas_coretype +
+         " holds OpenBLAS on a pre-AVX-512 kernel on a CPU with AVX-512: planning and training run at about half "
+         "speed (docs/benchmarks.md, \"The BLAS kernel\"); unset it unless this machine's OpenBLAS needs it";
+}
+
+std::string blasKernelWarning() { return blasKernelWarningFor(std::getenv("OPENBLAS_CORETYPE"), cpuHasAvx512()); }
 
 // ---------------------------------------------------------------- pool
 PartPool::PartPool(int threads) {

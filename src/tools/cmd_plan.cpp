@@ -118,6 +118,7 @@ int benchPlan(const Args& args) {
   plan::pinMathThreads(blas_threads);
   std::printf("bench sgemm gflops=%.1f shape=600x256x256 streams=1 %s\n", sgemmGflops(),
               plan::mathThreadsDescription().c_str());
+  if (const std::string w = plan::blasKernelWarning(); !w.empty()) std::fprintf(stderr, "bench warning: %s\n", w.c_str());
   if (args.options.count("task")) return benchInHandPlan(args, 0);
   std::vector<std::string> hands = splitList(args.get("hand", "myohand"));
   if (hands.size() == 1 && hands[0] == "all") hands = {"robotiq", "allegro", "shadow", "myohand", "xhand"};

@@ -27,6 +27,14 @@ void pinMathThreads(int n);
 int blasThreads();  // OpenBLAS's current thread count; -1 when the BLAS is not OpenBLAS
 std::string mathThreadsDescription();  // "torch_threads=1 openblas_threads=1 openblas_core=Zen"
 
+// "" or a warning that OPENBLAS_CORETYPE holds OpenBLAS on a kernel narrower than the CPU
+// runs (this project's machines set Haswell, AVX2, on AVX-512 CPUs, where OpenBLAS itself
+// picks an AVX-512 kernel): the planner's GEMMs then run at about half the rate
+// (docs/benchmarks.md, "The BLAS kernel"). Only said, never changed: a machine may need it.
+std::string blasKernelWarning();
+std::string blasKernelWarningFor(const char* openblas_coretype, bool cpu_has_avx512);  // the rule, testable
+bool cpuHasAvx512();  // F, CD, BW, DQ and VL, with the OS's ZMM state enabled
+
 // threads - 1 persistent workers; the calling thread runs part 0. Not reentrant:
 // one run() at a time per pool.
 class PartPool {
