@@ -540,13 +540,13 @@ TEST(EvalReach, BadInputIsRefusedBeforeAnyWork) {
 
 // This project's machines set OPENBLAS_CORETYPE=Haswell on AVX-512 CPUs: said, not changed.
 TEST(BlasKernel, AWarningOnlyWhenTheVariableHoldsAnAvx512CpuOnANarrowerKernel) {
-  EXPECT_NE(blasKernelWarningFor("Haswell", true).find("OPENBLAS_CORETYPE=Haswell"), std::string::npos);
-  EXPECT_NE(blasKernelWarningFor("ZEN", true), "");
-  EXPECT_NE(blasKernelWarningFor("Sandybridge", true), "");
-  EXPECT_EQ(blasKernelWarningFor("Haswell", false), "");    // the CPU has nothing wider
-  EXPECT_EQ(blasKernelWarningFor(nullptr, true), "");       // OpenBLAS picks for itself
-  EXPECT_EQ(blasKernelWarningFor("SkylakeX", true), "");
-  EXPECT_EQ(blasKernelWarningFor("cooperlake", true), "");
-  EXPECT_EQ(blasKernelWarningFor("SapphireRapids", true), "");
-  EXPECT_EQ(blasKernelWarning(), blasKernelWarningFor(std::getenv("OPENBLAS_CORETYPE"), cpuHasAvx512()));
+  EXPECT_NE(blasKernelWarningFor("Haswell", "Haswell", true).find("OPENBLAS_CORETYPE=Haswell runs OpenBLAS's Haswell"),
+            std::string::npos);
+  EXPECT_NE(blasKernelWarningFor("ZEN", "Zen", true), "");
+  EXPECT_NE(blasKernelWarningFor("SapphireRapids", "Prescott", true), "");  // unknown to 0.3.21: fell back
+  EXPECT_EQ(blasKernelWarningFor("Haswell", "Haswell", false), "");         // the CPU has nothing wider
+  EXPECT_EQ(blasKernelWarningFor(nullptr, "Haswell", true), "");            // OpenBLAS picked for itself
+  EXPECT_EQ(blasKernelWarningFor("Haswell", "", true), "");                 // the BLAS is not OpenBLAS
+  EXPECT_EQ(blasKernelWarningFor("SkylakeX", "SkylakeX", true), "");
+  EXPECT_EQ(blasKernelWarningFor("cooperlake", "Cooperlake", true), "");
 }

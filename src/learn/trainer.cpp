@@ -541,7 +541,9 @@ torch::Tensor multiStepLoss(Mlp& net, const torch::Tensor& s0_n, const torch::Te
   const size_t n = net->layers->size();
   std::vector<torch::nn::LinearImpl*> lin(n);
   for (size_t l = 0; l < n; ++l) lin[l] = net->layers[l]->as<torch::nn::Linear>();
-  const bool wants_grad = torch::GradMode::is_enabled() && lin[0]->weight.requires_grad();
+  bool wants_grad = false;  // a frozen net, or a caller under NoGradGuard (validation), needs the value only
+  for (const auto& p : net->parameters()) wants_grad = wants_grad || p.requires_grad();
+  wants_grad = wants_grad && torch::GradMode::is_enabled();
   std::vector<float> step_weight(static_cast<size_t>(horizon));
   double weight_sum = 0, w = 1;
   for (auto& v : step_weight) {
@@ -604,7 +606,8 @@ torch::Tensor multiStepLoss(Mlp& net, const torch::Tensor& s0_n, const torch::Te
   // value: the loss; gradient with respect to each parameter: the one formed above
   torch::Tensor surrogate = torch::zeros({}, s0_n.options());
   for (size_t l = 0; l < n; ++l) {
-    surrogate = surrogate + (lin[l]->weight * weight_grad[l]).sum() + (lin[l]->bias * bias_grad[l]).sum();
+    if (lin[l]->weight.requires_grad()) surrogate = surrogate + (lin[l]->weight * weight_grad[l]).sum();
+    if (lin[l]->bias.requires_grad()) surrogate = surrogate + (lin[l]->bias * bias_grad[l]).sum();
   }
   return loss + (surrogate - surrogate.detach());
 }

@@ -3,7 +3,6 @@
 #include <ATen/Parallel.h>
 #include <dlfcn.h>
 
-#include <cctype>
 #include <cmath>
 #include <cstdlib>
 #include <sstream>
@@ -67,20 +66,24 @@ bool cpuHasAvx512() {
          __builtin_cpu_supports("avx512vl");
 }
 
-std::string blasKernelWarningFor(const char* openblas_coretype, bool cpu_has_avx512) {
-  if (openblas_coretype == nullptr || !cpu_has_avx512) return "";
-  std::string core(openblas_coretype);
-  for (auto& c : core) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  // OpenBLAS's x86-64 AVX-512 kernels; any other name is an older, narrower one
-  for (const char* wide : {"skylakex", "cooperlake", "sapphirerapids"}) {
-    if (core == wide) return "";
-  }
-  return std::string("OPENBLAS_CORETYPE=") + openblas_coretype +
-         " holds OpenBLAS on a pre-AVX-512 kernel on a CPU with AVX-512: planning and training run at about half "
-         "speed (docs/benchmarks.md, \"The BLAS kernel\"); unset it unless this machine's OpenBLAS needs it";
+std::string blasKernelWarningFor(const char* openblas_coretype, const std::string& running_core,
+                                 bool cpu_has_avx512) {
+  // not set: OpenBLAS picked for itself; not OpenBLAS: nothing to say; no AVX-512: nothing wider
+  if (openblas_coretype == nullptr || running_core.empty() || !cpu_has_avx512) return "";
+  // OpenBLAS 0.3.21's x86-64 AVX-512 kernels (an unknown name falls back to Prescott, SSE3)
+  if (running_core == "SkylakeX" || running_core == "Cooperlake") return "";
+  return std::string("OPENBLAS_CORETYPE=") + openblas_coretype + " runs OpenBLAS's " + running_core +
+         " kernel on a CPU with AVX-512: planning and training are slower than on its AVX-512 kernel (1.7x and "
+         "1.3x on the 2-core machine of docs/benchmarks.md, \"The BLAS kernel\"); unset it unless this machine's "
+         "OpenBLAS needs it";
 }
 
-std::string blasKernelWarning() { return blasKernelWarningFor(std::getenv("OPENBLAS_CORETYPE"), cpuHasAvx512()); }
+std::string blasKernelWarning() {
+  using CoreName = char* (*)();
+  auto core = reinterpret_cast<CoreName>(dlsym(RTLD_DEFAULT, "openblas_get_corename"));
+  return blasKernelWarningFor(std::getenv("OPENBLAS_CORETYPE"), core ? std::string(core()) : std::string(),
+                              cpuHasAvx512());
+}
 
 // ---------------------------------------------------------------- pool
 PartPool::PartPool(int threads) {

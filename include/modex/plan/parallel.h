@@ -27,12 +27,14 @@ void pinMathThreads(int n);
 int blasThreads();  // OpenBLAS's current thread count; -1 when the BLAS is not OpenBLAS
 std::string mathThreadsDescription();  // "torch_threads=1 openblas_threads=1 openblas_core=Zen"
 
-// "" or a warning that OPENBLAS_CORETYPE holds OpenBLAS on a kernel narrower than the CPU
-// runs (this project's machines set Haswell, AVX2, on AVX-512 CPUs, where OpenBLAS itself
-// picks an AVX-512 kernel): the planner's GEMMs then run at about half the rate
+// "" or a warning that OPENBLAS_CORETYPE holds OpenBLAS on a kernel narrower than AVX-512 on
+// a CPU that has it (this project's machines set Haswell, AVX2, where Debian 12's OpenBLAS
+// left to itself runs Cooperlake): planning ran 1.7x and training 1.3x slower there
 // (docs/benchmarks.md, "The BLAS kernel"). Only said, never changed: a machine may need it.
+// Judged by the kernel OpenBLAS runs (openblas_get_corename), not by the variable's text.
 std::string blasKernelWarning();
-std::string blasKernelWarningFor(const char* openblas_coretype, bool cpu_has_avx512);  // the rule, testable
+std::string blasKernelWarningFor(const char* openblas_coretype, const std::string& running_core,
+                                 bool cpu_has_avx512);  // the rule, testable
 bool cpuHasAvx512();  // F, CD, BW, DQ and VL, with the OS's ZMM state enabled
 
 // threads - 1 persistent workers; the calling thread runs part 0. Not reentrant:
