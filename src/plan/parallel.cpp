@@ -35,6 +35,12 @@ using SetThreads = void (*)(int);
 using GetThreads = int (*)();
 SetThreads openblasSet() { return reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads")); }
 GetThreads openblasGet() { return reinterpret_cast<GetThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads")); }
+// the kernel OpenBLAS runs ("Haswell", "Cooperlake", ...); "" when the BLAS is not OpenBLAS
+std::string openblasCore() {
+  using CoreName = char* (*)();
+  auto core = reinterpret_cast<CoreName>(dlsym(RTLD_DEFAULT, "openblas_get_corename"));
+  return core ? std::string(core()) : std::string();
+}
 }  // namespace
 
 void pinMathThreads(int n) {
@@ -52,10 +58,7 @@ std::string mathThreadsDescription() {
   const int b = blasThreads();
   std::string d = "torch_threads=" + std::to_string(at::get_num_threads()) +
                   " openblas_threads=" + (b < 0 ? std::string("n/a") : std::to_string(b));
-  using CoreName = char* (*)();
-  if (auto core = reinterpret_cast<CoreName>(dlsym(RTLD_DEFAULT, "openblas_get_corename"))) {
-    d += std::string(" openblas_core=") + core();  // the kernel OpenBLAS picked for this CPU
-  }
+  if (const std::string core = openblasCore(); !core.empty()) d += " openblas_core=" + core;
   return d;
 }
 
@@ -79,10 +82,7 @@ std::string blasKernelWarningFor(const char* openblas_coretype, const std::strin
 }
 
 std::string blasKernelWarning() {
-  using CoreName = char* (*)();
-  auto core = reinterpret_cast<CoreName>(dlsym(RTLD_DEFAULT, "openblas_get_corename"));
-  return blasKernelWarningFor(std::getenv("OPENBLAS_CORETYPE"), core ? std::string(core()) : std::string(),
-                              cpuHasAvx512());
+  return blasKernelWarningFor(std::getenv("OPENBLAS_CORETYPE"), openblasCore(), cpuHasAvx512());
 }
 
 // ---------------------------------------------------------------- pool
