@@ -65,7 +65,9 @@ for log in sorted(glob.glob(sys.argv[1] + "/*.log")):
                 k = (slack(v, op, lim), slack(v, op, lib), c)
                 if worst is None or k < worst: worst = k
             if worst:
-                rows.setdefault("gesture " + m[1] + " " + m[2], []).append((worst[0], worst[1], run, worst[2]))
+                # test_gesture runs a second trial only after a miss: its rows are kept apart
+                second = " (2nd trial)" if line.rstrip().endswith("(second trial)") else ""
+                rows.setdefault("gesture " + m[1] + " " + m[2] + second, []).append((worst[0], worst[1], run, worst[2]))
         m = re.match(r"\[ reach    \] allegro modex success (\d+) % \(>= 70\), error ([0-9.]+) cm", line)
         if m:
             s_, e_ = float(m[1]), float(m[2])

@@ -94,6 +94,55 @@ TEST(Trainer, MultiStepLossEqualsAHandComputedValue) {
   EXPECT_NEAR(multiStepLoss(net, s0, actions.slice(1, 0, 1), targets.slice(1, 0, 1), 0.5).item<double>(), 0.25, 1e-6);
 }
 
+// multiStepLoss computes the first layer's action part for all steps at once and reduces all
+// steps together (fewer operations); it must stay the plain rollout's loss, with its gradients.
+TEST(Trainer, MultiStepLossAndItsGradientsAreThePlainRollouts) {
+  torch::manual_seed(3);
+  struct Case {
+    std::vector<int> hidden;
+    int horizon;
+    bool freeze_first;  // the first layer frozen: only the others get gradients
+  };
+  for (const Case& c : {Case{{}, 4, false}, Case{{32}, 4, false}, Case{{32, 16, 8}, 4, false}, Case{{32}, 1, false},
+                        Case{{32, 16}, 3, true}}) {
+    const auto& hidden = c.hidden;
+    Mlp net(5 + 3, hidden, 5);
+    if (c.freeze_first) {
+      for (auto& p : net->layers[0]->parameters()) p.set_requires_grad(false);
+    }
+    const int h = c.horizon;
+    const torch::Tensor s0 = torch::randn({7, 5}), actions = torch::rand({7, h, 3}) * 2 - 1,
+                        targets = torch::randn({7, h, 5});
+    // the plain rollout, as the paper writes the loss
+    torch::Tensor s = s0, total = torch::zeros({});
+    double weights = 0, w = 1;
+    for (int t = 0; t < h; ++t) {
+      s = net->forward(torch::cat({s, actions.select(1, t)}, 1));
+      total = total + w * (s - targets.select(1, t)).pow(2).sum(1).mean();
+      weights += w;
+      w *= 0.9;
+    }
+    const torch::Tensor plain = total / weights;
+    net->zero_grad();
+    plain.backward();
+    std::vector<torch::Tensor> plain_grads;
+    for (const auto& p : net->parameters()) plain_grads.push_back(p.requires_grad() ? p.grad().clone() : torch::Tensor());
+    net->zero_grad();
+    const torch::Tensor fast = multiStepLoss(net, s0, actions, targets, 0.9);
+    fast.backward();
+    EXPECT_NEAR(fast.item<double>(), plain.item<double>(), 1e-5 * plain.item<double>()) << hidden.size();
+    const auto params = net->parameters();
+    for (size_t i = 0; i < params.size(); ++i) {
+      if (!params[i].requires_grad()) {
+        EXPECT_FALSE(params[i].grad().defined()) << "a frozen parameter got a gradient";
+        continue;
+      }
+      EXPECT_TRUE(torch::allclose(params[i].grad(), plain_grads[i], 1e-4, 1e-6))
+          << hidden.size() << " layers, horizon " << h << ", parameter " << i;
+    }
+  }
+}
+
 TEST(Trainer, InverseModelSigmaIsTheHeldOutMeanAbsoluteError) {
   // the second action leaves no trace in the state: the best L1 guess is its
   // median 0, so sigma for it is E|U(-1, 1)| = 0.5; the first is recoverable.

@@ -528,16 +528,88 @@ TrainResult runTraining(Mlp net, ModelInfo info, const TransitionSet& all, const
 
 torch::Tensor multiStepLoss(Mlp& net, const torch::Tensor& s0_n, const torch::Tensor& actions,
                             const torch::Tensor& targets_n, double discount) {
-  const int64_t horizon = actions.size(1);
-  torch::Tensor s = s0_n, total = torch::zeros({}, s0_n.options());
-  double weights = 0, w = 1;
-  for (int64_t t = 0; t < horizon; ++t) {
-    s = net->forward(torch::cat({s, actions.select(1, t)}, 1));  // roll out on its own predictions
-    total = total + w * (s - targets_n.select(1, t)).pow(2).sum(1).mean();
-    weights += w;
+  // The loss of rolling net(cat(s, a_t)) out on its own predictions, with its gradient formed by
+  // hand instead of by autograd (issue 18: at batch 64, autograd's per-operation cost and weight
+  // gradients of inner dimension 64 are much of a training step). The backward pass goes through
+  // the steps in reverse for the activations' gradients only, then forms each layer's weight
+  // gradient for all steps in one GEMM of inner dimension H x B. The tensor returned has the
+  // loss's value and, through a surrogate term, exactly these gradients for the net's
+  // parameters, so callers scale and backpropagate it like any loss (test_learn checks it
+  // against the plain rollout through autograd).
+  const int64_t batch = actions.size(0), horizon = actions.size(1), action_dim = actions.size(2);
+  const int64_t state_dim = s0_n.size(1);
+  const size_t n = net->layers->size();
+  std::vector<torch::nn::LinearImpl*> lin(n);
+  for (size_t l = 0; l < n; ++l) lin[l] = net->layers[l]->as<torch::nn::Linear>();
+  bool wants_grad = false;  // a frozen net, or a caller under NoGradGuard (validation), needs the value only
+  for (const auto& p : net->parameters()) wants_grad = wants_grad || p.requires_grad();
+  wants_grad = wants_grad && torch::GradMode::is_enabled();
+  std::vector<float> step_weight(static_cast<size_t>(horizon));
+  double weight_sum = 0, w = 1;
+  for (auto& v : step_weight) {
+    v = static_cast<float>(w);
+    weight_sum += w;
     w *= discount;
   }
-  return total / weights;
+
+  torch::Tensor loss;
+  std::vector<torch::Tensor> weight_grad(n), bias_grad(n);
+  {
+    torch::NoGradGuard by_hand;
+    const auto opts = s0_n.options();
+    const torch::Tensor w_state = lin[0]->weight.narrow(1, 0, state_dim);
+    const torch::Tensor w_action = lin[0]->weight.narrow(1, state_dim, action_dim);
+    const torch::Tensor acts = actions.transpose(0, 1).reshape({horizon * batch, action_dim});  // step-major
+    // the first layer's action part and bias for all steps in one GEMM: [H, B, h1]
+    const torch::Tensor action_part = torch::addmm(lin[0]->bias, acts, w_action.t()).view({horizon, batch, -1});
+    // relu[l]: the input of layer l >= 1 (the ReLU of layer l-1's output) for every step
+    std::vector<torch::Tensor> relu(n);
+    for (size_t l = 1; l < n; ++l) relu[l] = torch::empty({horizon, batch, lin[l]->weight.size(1)}, opts);
+    torch::Tensor pred = torch::empty({horizon, batch, state_dim}, opts);
+    torch::Tensor s = s0_n;
+    for (int64_t t = 0; t < horizon; ++t) {
+      torch::Tensor out = n == 1 ? pred[t] : relu[1][t];
+      torch::addmm_out(out, action_part[t], s, w_state.t());
+      for (size_t l = 1; l < n; ++l) {
+        relu[l][t].relu_();
+        torch::Tensor next = l + 1 == n ? pred[t] : relu[l + 1][t];
+        torch::addmm_out(next, lin[l]->bias, relu[l][t], lin[l]->weight.t());
+      }
+      s = pred[t];
+    }
+    const torch::Tensor weights = torch::tensor(step_weight, opts);
+    const torch::Tensor diff = pred - targets_n.transpose(0, 1);  // [H, B, S]
+    loss = (diff.pow(2).sum(2).mean(1) * weights).sum() / weight_sum;
+    if (!wants_grad) return loss;
+
+    // grad[l]: d loss / d (layer l's output) for every step
+    std::vector<torch::Tensor> grad(n);
+    for (size_t l = 0; l < n; ++l) grad[l] = torch::empty({horizon, batch, lin[l]->weight.size(0)}, opts);
+    grad[n - 1].copy_(diff * (weights * static_cast<float>(2.0 / (weight_sum * batch))).view({horizon, 1, 1}));
+    for (int64_t t = horizon - 1; t >= 0; --t) {
+      for (size_t l = n - 1; l >= 1; --l) {
+        torch::Tensor into = grad[l - 1][t];
+        torch::mm_out(into, grad[l][t], lin[l]->weight);
+        torch::threshold_backward_out(into, into, relu[l][t], 0);
+      }
+      if (t > 0) grad[n - 1][t - 1].add_(torch::mm(grad[0][t], w_state));  // s_t is step t-1's prediction
+    }
+    const torch::Tensor states = torch::cat({s0_n.unsqueeze(0), pred.narrow(0, 0, horizon - 1)}, 0)
+                                     .view({horizon * batch, state_dim});  // s_t for every step
+    for (size_t l = 0; l < n; ++l) {
+      const torch::Tensor g = grad[l].view({horizon * batch, -1});
+      bias_grad[l] = g.sum(0);
+      weight_grad[l] = l == 0 ? torch::cat({g.t().mm(states), g.t().mm(acts)}, 1)
+                              : g.t().mm(relu[l].view({horizon * batch, -1}));
+    }
+  }
+  // value: the loss; gradient with respect to each parameter: the one formed above
+  torch::Tensor surrogate = torch::zeros({}, s0_n.options());
+  for (size_t l = 0; l < n; ++l) {
+    if (lin[l]->weight.requires_grad()) surrogate = surrogate + (lin[l]->weight * weight_grad[l]).sum();
+    if (lin[l]->bias.requires_grad()) surrogate = surrogate + (lin[l]->bias * bias_grad[l]).sum();
+  }
+  return loss + (surrogate - surrogate.detach());
 }
 
 TrainResult train(const TransitionSet& data, const TrainConfig& cfg, const nlohmann::json& provenance,

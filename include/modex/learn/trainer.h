@@ -79,7 +79,9 @@ struct Evaluation {
 };
 Evaluation evaluate(InternalModel& model, const TransitionSet& data, int horizon = 1, double discount = 0.95);
 
-// The forward model's loss on one batch of windows: exposed for tests.
+// The forward model's loss on one batch of windows: exposed for tests. Its gradient (formed by
+// hand, not by autograd) reaches the net's parameters only: none flows to the inputs, and
+// there are no second derivatives.
 // states_n [B, S+1... ] as a list: s0_n [B, S]; actions [B, H, A]; targets_n [B, H, S].
 torch::Tensor multiStepLoss(Mlp& net, const torch::Tensor& s0_n, const torch::Tensor& actions,
                             const torch::Tensor& targets_n, double discount);
