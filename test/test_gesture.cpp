@@ -47,9 +47,9 @@ plan::ModelSet trainModels(const std::shared_ptr<const SimModel>& sim, int trans
 //  - what is left are the hands' own limits, which more steps do not move: MyoHand's fingers
 //    curl to 0.72-0.77 at most (limit 0.8, docs/gestures.md), Shadow's thumb, pushed forward
 //    by the costs, extends to 0.91-0.93 (limit 0.9). The test allows touch +0.5 cm, extension
-//    -0.03, curl +0.03 over the library's thresholds; the tightest measured runs keep 0.055 in
-//    ratio (MyoHand scissors' little finger, 0.775 at most against 0.83) and 0.8 cm on touches
-//    (1.69 cm at most against 2.5);
+//    -0.03, curl +0.03 over the library's thresholds; the tightest measured runs keep 0.054 in
+//    ratio (MyoHand scissors' little finger, 0.776 at most against 0.83) and 0.8 cm on the
+//    touches that land (1.69 cm at most against 2.5; for those that do not, kTrials below);
 //  - Allegro's OK is bimodal on these models: the thumb lands 0.3-1.5 cm from the index in
 //    about three runs of four and 2.5-5.0 cm in the rest, whatever the data (8k, 15k), MPC
 //    steps (3, 6) or CEM samples (400, 1,600) tried. The test does not assert that one touch
