@@ -57,6 +57,8 @@ target_sources(modex_core PRIVATE src/core/inhand_sim.cpp)
 target_sources(modex_core PRIVATE src/core/object_scene.cpp)
 # where an in-hand state's parts lie per hand, and the XHAND's rotation task (issue 15)
 target_sources(modex_core PRIVATE src/core/inhand_layout.cpp src/core/rotation_task.cpp)
+# the one limit on thread counts (issue 18's bad input)
+target_sources(modex_core PRIVATE src/core/threads.cpp)
 
 # --- learning: the networks (libtorch). Few translation units include torch: they build slowly ---
 add_library(modex_learn

@@ -11,6 +11,7 @@
 #include <set>
 
 #include "modex/core/error.h"
+#include "modex/core/threads.h"
 #include "modex/plan/inhand_study.h"
 
 namespace fs = std::filesystem;
@@ -757,5 +758,14 @@ TEST(InHandLearn, TheObjectWeightWeighsTheObjectsDimensionsInTheLoss) {
   for (double bad : {0.0, -1.0, static_cast<double>(NAN)}) {
     cfg.object_weight = bad;
     EXPECT_THROW(learn::InHandLearner(InHandMethod::kPddm, "reorient8", {16}, nullptr, cfg), Error) << bad;
+  }
+  // so is a thread count above 4 x the cores, naming the limit
+  cfg.object_weight = 1;
+  cfg.threads = maxThreadCount() + 1;
+  try {
+    cfg.validate();
+    ADD_FAILURE() << "threads " << cfg.threads << " accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("[1, " + std::to_string(maxThreadCount()) + "]"), std::string::npos) << e.what();
   }
 }

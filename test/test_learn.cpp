@@ -13,6 +13,7 @@
 
 #include "modex/core/error.h"
 #include "modex/core/explore.h"
+#include "modex/core/threads.h"
 #include "modex/learn/trainer.h"
 #include "modex/ros/transition_bag.h"
 #include <rosbag/bag.h>
@@ -259,6 +260,20 @@ TEST(Trainer, BadDataAndConfigurationAreRefused) {
   cfg.hidden = {8};
   cfg.learning_rate = -1;
   EXPECT_THROW(train(linearSystem(20, 4), cfg), Error);
+  cfg.learning_rate = 1e-3;
+  // a thread count <= 0 or above 4 x the cores is refused, naming the limit
+  for (int threads : {0, -2, maxThreadCount() + 1}) {
+    cfg.threads = threads;
+    try {
+      train(linearSystem(20, 4), cfg);
+      ADD_FAILURE() << "threads " << threads << " accepted";
+    } catch (const Error& e) {
+      const std::string limit = "[1, " + std::to_string(maxThreadCount()) + "] (4 x this machine's";
+      EXPECT_NE(std::string(e.what()).find("threads must be a whole number in " + limit), std::string::npos) << e.what();
+    }
+  }
+  cfg.threads = maxThreadCount();
+  EXPECT_NO_THROW(cfg.validate());
 }
 
 // ---------------------------------------------------------------- model files

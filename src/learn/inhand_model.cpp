@@ -10,6 +10,7 @@
 
 #include "adam_io.h"
 #include "modex/core/error.h"
+#include "modex/core/threads.h"
 
 namespace fs = std::filesystem;
 
@@ -210,7 +211,7 @@ void InHandTrainConfig::validate() const {
   require(discount > 0 && discount <= 1, "discount must be in (0, 1]");
   require(weight_decay >= 0, "weight_decay must be >= 0");
   require(validation_fraction > 0 && validation_fraction < 1, "validation_fraction must be in (0, 1)");
-  require(threads >= 1, "threads must be >= 1");
+  checkedThreadCount(threads, "in-hand training configuration: threads");
   require(object_weight > 0 && std::isfinite(object_weight), "object_weight must be > 0");
 }
 

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "modex/core/error.h"
+#include "modex/core/threads.h"
 #include "adam_io.h"
 
 namespace fs = std::filesystem;
@@ -73,7 +74,7 @@ void TrainConfig::validate() const {
   require(discount > 0 && discount <= 1, "discount must be in (0, 1]");
   require(validation_fraction > 0 && validation_fraction < 1, "validation_fraction must be in (0, 1)");
   require(plateau_factor > 0 && plateau_factor <= 1, "plateau_factor must be in (0, 1]");
-  require(threads >= 1, "threads must be >= 1");
+  checkedThreadCount(threads, "training configuration: threads");
 }
 
 // ------------------------------------------------------------------ Adam state (adam_io.h)

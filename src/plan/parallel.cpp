@@ -8,26 +8,14 @@
 #include <sstream>
 
 #include "modex/core/error.h"
+#include "modex/core/threads.h"
 
 namespace modex::plan {
 
-int hardwareThreads() {
-  const unsigned n = std::thread::hardware_concurrency();
-  return n == 0 ? 1 : static_cast<int>(n);
-}
-
-int maxPlannerThreads() { return 4 * hardwareThreads(); }
-
-int checkedThreads(double threads, const std::string& what) {
-  const int limit = maxPlannerThreads();
-  if (!std::isfinite(threads) || threads != std::floor(threads) || threads < 1 || threads > limit) {
-    std::ostringstream shown;
-    shown << threads;
-    throw Error(what + " must be a whole number in [1, " + std::to_string(limit) + "] (4 x this machine's " +
-                std::to_string(hardwareThreads()) + " cores), got " + shown.str());
-  }
-  return static_cast<int>(threads);
-}
+// the limit lives in modex_core (core/threads.h), shared with the trainers
+int hardwareThreads() { return modex::hardwareThreads(); }
+int maxPlannerThreads() { return modex::maxThreadCount(); }
+int checkedThreads(double threads, const std::string& what) { return modex::checkedThreadCount(threads, what); }
 
 namespace {
 // Looked up at run time: libtorch may be linked to another BLAS, and then there is nothing to set.

@@ -217,8 +217,7 @@ namespace modex::cli {
 int benchSac(const Args& args) {
   const HandDescription hand = loadHand(args.get("hand", "myohand"));
   const Setting setting = parseSetting(args.get("setting", "sequential"));
-  const int threads = static_cast<int>(args.number("threads", 1));
-  if (threads < 1) throw Error("--threads must be >= 1");
+  const int threads = plan::checkedThreads(args.number("threads", 1), "--threads");
   plan::pinMathThreads(threads);
   const int updates = static_cast<int>(args.number("updates", 300));
   const int repeats = static_cast<int>(args.number("repeats", 5));
