@@ -61,8 +61,10 @@ constexpr int kTestMpcSteps = 6;
 // step) in about one trial of eight on some gestures, on every kernel and either training
 // gradient, at a seed that moves with the kernel: Allegro's scissors missed once in each set
 // of eight seeds measured (test/README.md). A gesture therefore passes when one of two
-// trials from different start poses passes: about 1 in 60 at one miss in eight, while a
-// planner that does not form the gesture misses both.
+// trials passes. The second starts where the first did (SimHand::reset returns the hand to
+// its default pose whatever the seed) with the same models, but CEM's random stream has moved
+// on, so it samples other action sequences: the three first-trial misses measured all passed
+// on it. A planner that does not form the gesture misses both.
 constexpr int kTrials = 2;
 GestureCheck withTestAllowance(const std::string& hand, const std::string& gesture, GestureCheck c) {
   c.touch_max_m += 0.005;
@@ -91,8 +93,9 @@ TEST_P(GestureInSim, LibraryGesturesPassTheirChecks) {
   GesturePlanner planner(hand, trainModels(sim, c.transitions), config);
   for (LibraryGesture g : library.gestures()) {
     g.check = withTestAllowance(c.hand, g.name, *g.check);
-    // a second trial from another start pose only when the first misses (see kTrials)
+    // a second trial only when the first misses (see kTrials)
     bool passed = false;
+    std::string report;
     for (int trial = 0; trial < kTrials && !passed; ++trial) {
       const GestureTrial t =
           tryGestureInSim(sim, planner, conventions, g, 1 + 1000 * trial + modex::testing::seedOffset());
@@ -100,10 +103,11 @@ TEST_P(GestureInSim, LibraryGesturesPassTheirChecks) {
                   t.passed ? "pass" : "FAIL", t.check.margin, t.check.tightest.c_str(), t.check.report.c_str(),
                   trial > 0 ? "  (second trial)" : "");
       passed = t.passed;
+      report += (trial > 0 ? " | " : "") + t.check.report;
       EXPECT_LE(t.result.final_cost, t.result.predicted_cost + 0.1) << "the prediction is far from the hand";
       EXPECT_TRUE(torch::isfinite(t.result.final_state).all().item<bool>());
     }
-    EXPECT_TRUE(passed) << c.hand << " " << g.name << ": missed in " << kTrials << " trials";
+    EXPECT_TRUE(passed) << c.hand << " " << g.name << ": missed in " << kTrials << " trials: " << report;
   }
 }
 

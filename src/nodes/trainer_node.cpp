@@ -20,6 +20,7 @@
 #include <fstream>
 #include <mutex>
 
+#include "modex/core/threads.h"
 #include "modex/FineTuneModel.h"
 #include "modex/TrainModel.h"
 #include "modex/TrainProgress.h"
@@ -93,8 +94,7 @@ std::string utcTime(std::time_t t) {
 class TrainerNode {
  public:
   TrainerNode(ros::NodeHandle& nh, ros::NodeHandle& pnh) : nh_(nh), pnh_(pnh) {
-    threads_ = pnh.param("threads", 1);
-    if (threads_ < 1 || threads_ > 256) throw Error("parameter ~threads is " + std::to_string(threads_) + " (1..256)");
+    threads_ = checkedThreadCount(pnh.param("threads", 1.0), "parameter ~threads");
     package_root_ = pnh.param<std::string>("package_root", defaultPackageRoot());
     const double bag_gib = pnh.param("max_bag_gib", 4.0), model_gib = pnh.param("max_model_gib", 1.0);
     if (!(bag_gib > 0) || !(model_gib > 0) || !std::isfinite(bag_gib) || !std::isfinite(model_gib)) {

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "cli_args.h"
+#include "modex/core/threads.h"
 #include "modex/plan/adaptation_study.h"
 
 namespace fs = std::filesystem;
@@ -56,13 +57,13 @@ learn::InternalModel healthyModel(const Args& args, const HandDescription& hand,
   ec.setting = setting;
   ec.transitions = static_cast<int>(args.number("train-transitions", 10000));
   ec.seed = seed;
-  ec.threads = static_cast<int>(args.number("explore-threads", 2));
+  ec.threads = checkedThreadCount(args.number("explore-threads", 2), "--explore-threads");
   const auto t0 = std::chrono::steady_clock::now();
   const TransitionSet data = explore(sim, ec);
   learn::TrainConfig tc = learn::defaultTrainConfig(learn::ModelKind::kForward, setting);
   tc.epochs = static_cast<int>(args.number("epochs", tc.epochs));
   tc.seed = seed;
-  tc.threads = static_cast<int>(args.number("threads", 1));
+  tc.threads = checkedThreadCount(args.number("threads", 1), "--threads");
   const learn::TrainResult r = learn::train(data, tc, {{"explore_seed", seed}, {"study", "adaptation"}});
   fs::create_directories(path.parent_path());
   learn::ModelInfo info = r.info;
@@ -88,7 +89,7 @@ int evalAdaptation(const Args& args) {
   cfg.eval_samples = static_cast<int>(args.number("eval-samples", 500));
   cfg.finetune_epochs = static_cast<int>(args.number("finetune-epochs", 30));
   cfg.seed = seed;
-  cfg.threads = static_cast<int>(args.number("threads", 1));
+  cfg.threads = checkedThreadCount(args.number("threads", 1), "--threads");
   const std::vector<double> fatigue = numberList(args.get("fatigue", "0.8,0.6,0.4,0.2"), "fatigue");
   const auto broken = splitList(args.get("broken", ""));
   const auto group = splitList(args.get("fatigue-group", ""));

@@ -17,6 +17,7 @@
 #include "child_runs.h"
 #include "cli_args.h"
 #include "study_cells.h"
+#include "modex/core/threads.h"
 #include "modex/plan/inhand_study.h"
 #include "modex/rl/inhand_task.h"
 #include "modex/rl/sac_run.h"
@@ -124,7 +125,7 @@ void mergeCells(const fs::path& out) {
 // SIM+CEM: the planner through the simulator itself, on the loop's first-iteration episodes.
 int runSimCem(const Args& args, const plan::InHandLoopConfig& cfg, const fs::path& out) {
   const std::string run = fs::path(cfg.run_dir).filename().string();
-  const int threads = static_cast<int>(args.number("threads", 1));
+  const int threads = checkedThreadCount(args.number("threads", 1), "--threads");
   const auto t0 = std::chrono::steady_clock::now();
   const auto row = plan::runInHandSimCem(cfg, threads, [&](const plan::InHandProgress& p) {
     std::printf("inhand %s episode=%d/%d success_so_far=%.3f elapsed_min=%.1f eta_min=%.0f\n", run.c_str(),
@@ -306,7 +307,7 @@ int evalInHand(const Args& args, char** argv) {
     plan::InHandHandPretrainConfig hc;
     hc.transitions = static_cast<long>(args.number("hand-transitions", 100000));
     hc.epochs = static_cast<int>(args.number("hand-epochs", 100));
-    hc.threads = static_cast<int>(args.number("threads", 1));
+    hc.threads = checkedThreadCount(args.number("threads", 1), "--threads");
     hc.checkpoint_path = hand_path + ".ckpt";
     std::printf("inhand: pretraining the hand model (%ld random transitions, %d epochs) -> %s\n", hc.transitions,
                 hc.epochs, hand_path.c_str());

@@ -8,6 +8,7 @@
 #include "cli_args.h"
 #include "study_cells.h"
 #include "python_reference.h"
+#include "modex/core/threads.h"
 #include "modex/plan/parallel.h"
 #include "modex/core/explore.h"
 #include "modex/learn/inhand_model.h"
@@ -59,7 +60,7 @@ learn::TrainConfig trainConfigFrom(const Args& args, Setting setting) {
   c.validation_fraction = args.number("validation", 0.1);
   c.early_stop_patience = static_cast<int>(args.number("patience", 10));
   c.seed = static_cast<std::uint64_t>(args.number("seed", 0));
-  c.threads = static_cast<int>(args.number("threads", 1));
+  c.threads = checkedThreadCount(args.number("threads", 1), "--threads");
   c.resume = args.get("resume", "true") != "false";
   c.validate();
   return c;
@@ -72,7 +73,7 @@ int explore(const Args& args) {
   c.transitions = static_cast<int>(args.number("transitions", 10000));
   c.episode_length = static_cast<int>(args.number("episode-length", 50));
   c.seed = static_cast<std::uint64_t>(args.number("seed", 0));
-  c.threads = static_cast<int>(args.number("threads", 2));
+  c.threads = checkedThreadCount(args.number("threads", 2), "--threads");
   const std::string out = required(args, "out");
   const auto t0 = std::chrono::steady_clock::now();
   size_t last = 0;

@@ -17,6 +17,7 @@
 #include <sstream>
 
 #include "cli_args.h"
+#include "modex/core/threads.h"
 #include "modex/plan/online_study.h"
 #include "modex/plan/reach_eval.h"
 
@@ -47,7 +48,7 @@ plan::ModelSet healthyModels(const Args& args, const HandDescription& hand, std:
         ec.setting = setting;
         ec.transitions = static_cast<int>(args.number("train-transitions", 10000));
         ec.seed = seed;
-        ec.threads = static_cast<int>(args.number("explore-threads", 2));
+        ec.threads = checkedThreadCount(args.number("explore-threads", 2), "--explore-threads");
         data = explore(sim, ec);
       }
       learn::TrainConfig tc = learn::defaultTrainConfig(kind, setting);
@@ -208,7 +209,7 @@ int evalReachUnderFaults(const Args& args) {
     auto sim = SimModel::load(hand);
     plan::ModelSet healthy;
     plan::PlannerConfig pc = plan::PlannerConfig::defaults(setting, hand.name);
-    pc.threads = static_cast<int>(args.number("threads", 2));
+    pc.threads = checkedThreadCount(args.number("threads", 2), "--threads");
     for (const auto& s : plan::adaptationScenarios(hand, broken, fatigue, {})) {
       if (done.count(hand.name + "|" + settingName(setting) + "|" + s.name + "|" + std::to_string(seed))) continue;
       if (!healthy.forward) healthy = healthyModels(args, hand, sim, setting, seed, out);

@@ -21,7 +21,7 @@ int evalRotateSim(const Args& args) {
   const std::string object = args.get("object", "cube");
   const int samples = static_cast<int>(args.number("samples", 200));
   const int steps = static_cast<int>(args.number("steps", 50));
-  const int threads = plan::checkedThreads(static_cast<int>(args.number("threads", plan::hardwareThreads())), "--threads");
+  const int threads = plan::checkedThreads(args.number("threads", plan::hardwareThreads()), "--threads");
   std::vector<double> targets;
   for (const auto& t : splitList(args.get("targets", "15,45,90"))) {
     targets.push_back(std::stod(t) * M_PI / 180);
