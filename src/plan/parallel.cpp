@@ -3,9 +3,7 @@
 #include <ATen/Parallel.h>
 #include <dlfcn.h>
 
-#include <cmath>
 #include <cstdlib>
-#include <sstream>
 
 #include "modex/core/error.h"
 #include "modex/core/threads.h"
