@@ -43,6 +43,7 @@
   <arg name="blur_sigma" default="0"/>
   <arg name="rotate_model" default=""/>
   <arg name="link" default="/tmp/modex_xhand_emulated"/>  <!-- wire:=true: the emulator's pseudo-terminal -->
+  <arg name="camera_prefix" default=""/>  <!-- a launch-prefix for the rendered camera (the rehearsal test starts it late) -->
 
   <!-- the hand -->
   <group ns="hand" if="$(arg emulated)">
@@ -72,7 +73,8 @@
   </include>
 
   <!-- the camera: rendered from the scene when emulated, a real one's topics otherwise -->
-  <node if="$(arg emulated)" ns="camera" name="sim_camera" pkg="modex" type="sim_camera_node" output="screen" required="true">
+  <node if="$(arg emulated)" ns="camera" name="sim_camera" pkg="modex" type="sim_camera_node" output="screen" required="true"
+        launch-prefix="$(arg camera_prefix)">
     <param name="scene" value="$(arg object)"/>
     <param name="package_root" value="$(find modex)"/>
     <param name="noise_sigma" value="$(arg noise_sigma)"/>

@@ -305,11 +305,20 @@ TEST(Rehearsal, EveryPhaseRunsThroughTheNodesAndTheTrackerAgreesWithGroundTruth)
     ASSERT_EQ(f.size(), 18u) << rows[k];
     EXPECT_EQ(f[0], "cube");
     const double target = std::stod(f[3]), tracked = std::stod(f[4]), truth = std::stod(f[5]);
+    const double truth_error = std::stod(f[7]);
     EXPECT_GE(target, 0);
     EXPECT_LE(target, 90);
-    EXPECT_LT(std::abs(tracked - truth), 1.0) << rows[k];  // the tracker sees what happened
-    EXPECT_EQ(f[8], f[9]) << "success by the tracker and by ground truth disagree: " << rows[k];
-    EXPECT_GT(std::stoi(f[10]), 0);
+    // the tracker sees what happened: its in-image yaw and the rotation about the object's own
+    // axis differ by the object's tilt, 0.70 degrees at most in 26 rows (13 seeds, test/README.md)
+    EXPECT_LT(std::abs(tracked - truth), 1.5) << rows[k];
+    // ~rotate stops as soon as the tracker is within 3 degrees, so a solved trial ends at the
+    // tracker's border and the truth may lie just across it: the two must agree unless the
+    // truth is nearer the border than the tracker's difference (+ the CSV's rounding)
+    const double from_border = std::abs(std::abs(truth_error) - 3.0);
+    if (from_border > std::abs(tracked - truth) + 0.02) {
+      EXPECT_EQ(f[8], f[9]) << "success by the tracker and by ground truth disagree: " << rows[k];
+    }
+    if (target > 3.0) EXPECT_GT(std::stoi(f[10]), 0) << rows[k];  // a target within 3 degrees is solved at the start
   }
   for (const char* f : {"hand_model.modex", "object_model.modex", "object_model.modex.learner", "progress.json",
                         "explore_0000.bag", "explore_hand_0000.bag", "online_0000.bag"}) {

@@ -30,6 +30,7 @@
 #include <nlohmann/json.hpp>
 #include <random>
 
+#include "modex/ObjectState.h"
 #include "modex/ResetHand.h"
 #include "modex/Rotate.h"
 #include "modex/TrainModel.h"
@@ -62,16 +63,19 @@ class Rehearsal {
     seed_ = static_cast<std::uint64_t>(pnh.param("seed", 0));
     max_target_deg_ = pnh.param("max_target_deg", 90.0);
     period_ = pnh.param("period", 0.1);
+    scene_wait_ = pnh.param("scene_wait", 60.0);
     if (!(explore_seconds_ > 0) || !(online_seconds_ >= 0) || episode_steps_ < 1 || rollout_steps_ < 1 ||
         iteration_rollouts_ < 1 || eval_targets_ < 0 || hand_epochs_ < 1 || object_epochs_ < 1 ||
-        !(max_target_deg_ >= 0 && max_target_deg_ < 180) || !(period_ > 0)) {
+        !(max_target_deg_ >= 0 && max_target_deg_ < 180) || !(period_ > 0) || !(scene_wait_ > 0)) {
       throw Error("rehearsal parameters out of range: ~explore_seconds > 0, ~online_seconds >= 0, ~episode_steps, "
                   "~rollout_steps, ~iteration_rollouts, ~hand_epochs, ~object_epochs >= 1, ~eval_targets >= 0, "
-                  "~max_target_deg in [0, 180), ~period > 0");
+                  "~max_target_deg in [0, 180), ~period > 0, ~scene_wait > 0");
     }
     pairs_sub_ = nh_.subscribe("/planner/rotate_transitions", 1000, &Rehearsal::onPair, this);
     hand_sub_ = nh_.subscribe("/planner/rotate_hand_transitions", 1000, &Rehearsal::onHandPair, this);
     truth_sub_ = nh_.subscribe("/hand/object_truth", 10, &Rehearsal::onTruth, this);
+    tracker_sub_ = nh_.subscribe(pnh.param<std::string>("object_topic", "/tag_tracker/" + object_ + "/state"), 10,
+                                 &Rehearsal::onTracked, this);
     reset_ = nh_.serviceClient<modex::ResetHand>("/hand/reset");
     rotate_ = nh_.serviceClient<modex::Rotate>("/planner/rotate");
     train_ = nh_.serviceClient<modex::TrainModel>("/trainer/train");
@@ -150,6 +154,10 @@ class Rehearsal {
     std::lock_guard<std::mutex> lock(mutex_);
     hand_pairs_.push_back(*m);
   }
+  void onTracked(const modex::ObjectState::ConstPtr& m) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    tracked_stamp_ = m->header.stamp;
+  }
   void onTruth(const geometry_msgs::PoseStamped::ConstPtr& m) {
     std::lock_guard<std::mutex> lock(mutex_);
     truth_ = *m;
@@ -175,7 +183,7 @@ class Rehearsal {
     if (!reset_.call(reset) || !reset.response.success) {
       throw Error("the hand's reset failed: " + reset.response.message);
     }
-    ros::WallDuration(0.3).sleep();  // the camera's next frame and the tracker's state of the reset scene
+    waitForTheResetScene(reset.response.state.header.stamp);
     if (before) *before = truth();
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -218,6 +226,32 @@ class Rehearsal {
       if (random) write(hand_pairs_, handBagName(name));
     }
     return rot.response;
+  }
+
+  // Until the tracker has seen an image of the reset scene (stamped at or after the reset's
+  // state; lockstep stamps are the scene's monotonic clock) and the truth is the reset pose.
+  // A fixed pause raced the camera's start: on a slow machine the first ~rotate found no
+  // object state and the run ended.
+  void waitForTheResetScene(const ros::Time& reset_stamp) {
+    const ros::WallTime give_up = ros::WallTime::now() + ros::WallDuration(scene_wait_);
+    while (ros::ok()) {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (tracked_stamp_ >= reset_stamp && have_truth_ && truth_.header.stamp >= reset_stamp) return;
+      }
+      if (ros::WallTime::now() > give_up) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        throw Error(tracked_stamp_.isZero() ? "no tracker state on " + tracker_sub_.getTopic() + " within " +
+                                                  std::to_string(static_cast<int>(scene_wait_)) +
+                                                  " s (~scene_wait) of the reset: is the camera publishing, the tag "
+                                                  "tracker running?"
+                                            : "the tracker saw no image of the reset scene on " +
+                                                  tracker_sub_.getTopic() + " within " +
+                                                  std::to_string(static_cast<int>(scene_wait_)) + " s (~scene_wait)");
+      }
+      ros::WallDuration(0.01).sleep();
+    }
+    throw Error("shutting down");
   }
 
   void write(const std::vector<modex::Transition>& msgs, const std::string& file) {
@@ -340,7 +374,7 @@ class Rehearsal {
 
   ros::NodeHandle nh_;
   std::string run_dir_, object_, method_, csv_;
-  double explore_seconds_, online_seconds_, max_target_deg_, period_;
+  double explore_seconds_, online_seconds_, max_target_deg_, period_, scene_wait_;
   int episode_steps_, rollout_steps_, iteration_rollouts_, eval_targets_, hand_epochs_, object_epochs_;
   std::uint64_t seed_;
   nlohmann::json progress_;
@@ -348,7 +382,8 @@ class Rehearsal {
   std::vector<modex::Transition> pairs_, hand_pairs_;
   geometry_msgs::PoseStamped truth_;
   bool have_truth_ = false;
-  ros::Subscriber pairs_sub_, hand_sub_, truth_sub_;
+  ros::Time tracked_stamp_;  // the tracker's latest state's image stamp
+  ros::Subscriber pairs_sub_, hand_sub_, truth_sub_, tracker_sub_;
   ros::ServiceClient reset_, rotate_, train_;
 };
 

@@ -192,9 +192,10 @@ class SimHandNode {
     if (hand_) hand_->reset(seed);
     if (object_) object_->reset(seed);
 
-    // latched: a node that subscribes late (a planner, in lockstep) still gets the current state
+    // latched: a node that subscribes late (a planner, a camera, rviz) still gets the current
+    // state; in lockstep nothing is published again until the next step or reset
     state_pub_ = nh.advertise<modex::HandState>("state", 10, true);
-    joint_pub_ = nh.advertise<sensor_msgs::JointState>("joint_states", 10);
+    joint_pub_ = nh.advertise<sensor_msgs::JointState>("joint_states", 10, true);
     if (mode_ == "lockstep") clock_pub_ = nh.advertise<rosgraph_msgs::Clock>("/clock", 10);
     if (inhand_) {
       object_pub_ = nh.advertise<modex::InHandObjectState>("object_state", 10, true);
