@@ -18,7 +18,8 @@
       <param name="setting" value="$(arg setting)"/>
       <param name="transitions" value="$(arg transitions)"/>
       <param name="seed" value="$(arg seed)"/>
-      <param name="wait_for_subscribers" value="1"/>
+      <!-- the recorder and the markers: waiting for one let the markers connect first and the bag miss the first transitions -->
+      <param name="wait_for_subscribers" value="2"/>
     </node>
     <node name="transition_markers" pkg="modex" type="transition_markers_node"/>
   </group>

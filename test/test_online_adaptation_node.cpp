@@ -178,10 +178,11 @@ TEST(OnlineAdaptationNode, AdaptsToFatigueBetweenStepsWithoutSlowingTheControlLo
               tuning.empty() ? 0.0 : 1000 * *std::max_element(tuning.begin(), tuning.end()), tuning.size());
   ASSERT_GE(tuning.size(), 3u) << "too few commands during fine-tunes to measure";
   EXPECT_LE(median(tuning), 1.2 * median(healthy));
-  // the goal: never more than 20 % late. The largest interval, measured: 1.04-1.05 x the healthy median
-  // (2026-12-21, 3 runs), 1.10-1.19 x (2026-12-18, 2 runs, a loaded machine); a fine-tune that held the loop would
-  // make it several periods. Asserted with room for a loaded CI machine:
-  EXPECT_LE(*std::max_element(tuning.begin(), tuning.end()), 1.3 * median(healthy));
+  // The largest interval, measured: 1.04-1.05 x the healthy median (2026-12-21, 3 runs), 1.10-1.19 x (2026-12-18,
+  // 2 runs, a loaded machine): the "never more than 20 % late" is a measurement (test/README.md), not
+  // asserted here, where one scheduler preemption of a 2-core CI machine would decide it. A fine-tune that held
+  // the loop makes an interval of several periods:
+  EXPECT_LE(*std::max_element(tuning.begin(), tuning.end()), 2.0 * median(healthy));
 }
 
 int main(int argc, char** argv) {

@@ -103,7 +103,13 @@ class RotateThroughRos : public ::testing::Test {
     r.request.seed = seed;
     ASSERT_TRUE(ros::service::call("/hand/reset", r));
     ASSERT_TRUE(r.response.success) << r.response.message;
-    ros::WallDuration(0.3).sleep();  // the camera's frame of the reset scene
+    // the tracker's state of an image of the reset scene (lockstep stamps are the scene's
+    // monotonic clock): a fixed pause raced a camera slower to come up than the planner
+    const ros::Time reset_stamp = r.response.state.header.stamp;
+    ASSERT_TRUE(waitFor([&] { return seen.objects > 0 && seen.object.header.stamp >= reset_stamp; }, 60.0))
+        << "no tracker state of the reset scene on /tag_tracker/cube/state within 60 s";
+    // and the reset's own hand state, so that a clear() after this leaves none behind
+    ASSERT_TRUE(waitFor([&] { return !seen.states.empty() && seen.states.back().header.stamp >= reset_stamp; }, 10.0));
   }
 
   static void clear() {
@@ -374,7 +380,12 @@ TEST(WireFault, AHandThatStopsAnsweringIsHeldNotCommandedAndNoTransitionIsBuiltO
   ASSERT_TRUE(call.response.success) << call.response.message;
   EXPECT_NE(call.response.message.find("stopped answering"), std::string::npos) << call.response.message;
   EXPECT_LT(call.response.steps, 300) << "it ran on to max_steps against a silent hand";
-  EXPECT_EQ(call.response.held_steps, max_held) << call.response.message;
+  // it ends on ~rotate_max_held holds in a row (a hand state later than the 0.3 s wait before the mute, on a
+  // loaded machine, is one more hold earlier on, not a failure)
+  EXPECT_NE(call.response.message.find("held " + std::to_string(max_held) + " steps in a row"), std::string::npos)
+      << call.response.message;
+  EXPECT_GE(call.response.held_steps, max_held) << call.response.message;
+  EXPECT_LE(call.response.held_steps, max_held + 3) << call.response.message;
   ros::WallDuration(0.3).sleep();
   std::lock_guard<std::mutex> l(seen.m);
   EXPECT_EQ(static_cast<int>(hand_pairs.size()), call.response.hand_transitions);

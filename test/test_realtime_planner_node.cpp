@@ -60,14 +60,20 @@ TEST(RealtimePlannerNode, ReachesOnTheHandsClockAndReportsItsTiming) {
 
 // ~stop ends a real-time reach at once; the hand holds its last command.
 TEST(RealtimePlannerNode, StopEndsARealtimeReach) {
-  std::thread stopper([] {
-    ros::WallDuration(0.5).sleep();
-    std_srvs::Trigger t;
-    ros::service::call("/planner/stop", t);
+  // a reach clears an earlier ~stop when it starts, so a stop that came before the reach began would be
+  // lost: asked every 0.5 s until the reach returns
+  std::atomic<bool> returned{false};
+  std::thread stopper([&returned] {
+    while (!returned.load() && ros::ok()) {
+      ros::WallDuration(0.5).sleep();
+      std_srvs::Trigger t;
+      if (!returned.load()) ros::service::call("/planner/stop", t);
+    }
   });
   const torch::Tensor unreachable = g_targets[0] + 0.3;  // 30 cm away on every axis: never reached
   const ros::WallTime t0 = ros::WallTime::now();
   const modex::Reach r = reach(unreachable, 100000, 60);
+  returned = true;
   stopper.join();
   EXPECT_TRUE(r.response.success) << r.response.message;
   EXPECT_FALSE(r.response.reached);

@@ -13,8 +13,8 @@
 //             (geometry_msgs/Pose: the optical frame in the world) moves the camera.
 // Publishes   image (sensor_msgs/Image, mono8 or rgb8) and camera_info
 //             (sensor_msgs/CameraInfo, plumb_bob with zero distortion), at
-//             ~rate Hz once both inputs have arrived; stamped with the state's
-//             time. Only images: no pose, no id, nothing the scene knows.
+//             ~rate Hz once both inputs have arrived; stamped with the older
+//             of the two inputs' stamps (the state it shows, whole). Only images: no pose, no id, nothing the scene knows.
 //             A static tf world -> ~frame_id places the camera.
 // Parameters  ~scene (cube | orange | cylinder), ~rate (30), ~width (640),
 //             ~height (480), ~fx ~fy ~cx ~cy (a D415's colour stream),
@@ -159,7 +159,7 @@ class SimCameraNode {
       if (it != joint_qpos_.end() && std::isfinite(msg->position[i])) data_->qpos[it->second] = msg->position[i];
     }
     have_joints_ = true;
-    stamp_ = std::max(stamp_, msg->header.stamp);
+    joints_stamp_ = std::max(joints_stamp_, msg->header.stamp);
   }
 
   void onTruth(const geometry_msgs::PoseStamped::ConstPtr& msg) {
@@ -171,7 +171,7 @@ class SimCameraNode {
     }
     std::memcpy(data_->qpos + object_qpos_, v, sizeof(v));
     have_object_ = true;
-    stamp_ = std::max(stamp_, msg->header.stamp);
+    truth_stamp_ = std::max(truth_stamp_, msg->header.stamp);
   }
 
   void onSetPose(const geometry_msgs::Pose::ConstPtr& msg) {
@@ -201,7 +201,11 @@ class SimCameraNode {
       ROS_WARN_THROTTLE(30.0, "sim_camera_node: a frame took %.0f ms to render, more than the %.0f Hz period", ms, rate_);
     }
     sensor_msgs::Image msg;
-    msg.header.stamp = stamp_.isZero() ? ros::Time::now() : stamp_;
+    // the older of the two inputs: a frame rendered between a step's joint_states and its
+    // object_truth shows the new joints with the old object, and must not pass for the new
+    // scene (in lockstep the planner takes the first image stamped at or after its step)
+    const ros::Time stamp = std::min(joints_stamp_, truth_stamp_);
+    msg.header.stamp = stamp.isZero() ? ros::Time::now() : stamp;
     msg.header.frame_id = frame_id_;
     msg.width = im.cols;
     msg.height = im.rows;
@@ -222,7 +226,7 @@ class SimCameraNode {
   std::string encoding_, frame_id_, world_frame_;
   double rate_ = 30.0;
   bool have_joints_ = false, have_object_ = false;
-  ros::Time stamp_;
+  ros::Time joints_stamp_, truth_stamp_;  // the newest of each input
   sensor_msgs::CameraInfo info_;
   ros::Publisher image_pub_, info_pub_;
   ros::Subscriber joints_sub_, truth_sub_, pose_sub_;
