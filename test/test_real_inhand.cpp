@@ -315,7 +315,7 @@ TEST(Rehearsal, EveryPhaseRunsThroughTheNodesAndTheTrackerAgreesWithGroundTruth)
     EXPECT_GE(target, 0);
     EXPECT_LE(target, 90);
     // the tracker sees what happened: its in-image yaw and the rotation about the object's own
-    // axis differ by the object's tilt, 0.70 degrees at most in 26 rows (13 seeds, test/README.md)
+    // axis differ by the object's tilt, 0.70 degrees at most in 42 rows (21 seeds, test/README.md)
     EXPECT_LT(std::abs(tracked - truth), 1.5) << rows[k];
     // ~rotate stops as soon as the tracker is within 3 degrees, so a solved trial ends at the
     // tracker's border and the truth may lie just across it: the two must agree unless the
