@@ -16,7 +16,9 @@
 // Every episode's transitions go to their own bags in ~run_dir (explore_NNNN*.bag,
 // online_NNNN.bag) and the phase counters to ~run_dir/progress.json after each
 // episode: killed, the node resumes where it stopped. Ends (and so the launch)
-// when the evaluation is written.
+// when the evaluation is written. Before each episode it waits (~scene_wait, 60 s)
+// for the tracker's state of an image of the reset scene (~object_topic, default
+// /tag_tracker/<object>/state): a camera slow to come up delays the run, not ends it.
 #include <geometry_msgs/PoseStamped.h>
 #include <ros/ros.h>
 
