@@ -43,6 +43,7 @@
   <arg name="blur_sigma" default="0"/>
   <arg name="rotate_model" default=""/>
   <arg name="link" default="/tmp/modex_xhand_emulated"/>  <!-- wire:=true: the emulator's pseudo-terminal -->
+  <arg name="camera_pose" default=""/>  <!-- a file of config/cameras/ (tilted): the rendered camera's pose; default straight above the palm -->
   <arg name="camera_prefix" default=""/>  <!-- a launch-prefix for the rendered camera (the rehearsal test starts it late) -->
 
   <!-- the hand -->
@@ -79,6 +80,7 @@
     <param name="package_root" value="$(find modex)"/>
     <param name="noise_sigma" value="$(arg noise_sigma)"/>
     <param name="blur_sigma" value="$(arg blur_sigma)"/>
+    <rosparam if="$(eval camera_pose != '')" command="load" file="$(find modex)/config/cameras/$(arg camera_pose).yaml"/>
     <remap from="joint_states" to="/hand/joint_states"/>
     <remap from="object_truth" to="/hand/object_truth" unless="$(arg wire)"/>
     <remap from="object_truth" to="/hand/xhand_emulator/object_truth" if="$(arg wire)"/>

@@ -753,11 +753,14 @@ def tag_objects():
     cfg = yaml.safe_load(open(path))
     family = cfg["family"]
     placed = {}  # tag id -> (size, position in the object frame)
+    bundle_of = {}  # tag id -> its bundle's tags (id, size, position, rpy)
     for t in cfg.get("tags", []):
         placed[t["id"]] = (t["size"], None)
     for b in cfg.get("bundles", []):
         for t in b["tags"]:
             placed[t["id"]] = (t["size"], tuple(t["position"]))
+            bundle_of[t["id"]] = [(u["id"], u["size"], tuple(u["position"]), tuple(u.get("rpy", (0, 0, 0))))
+                                  for u in b["tags"]]
     out = {}
     for name, o in cfg["objects"].items():
         tag = o["top_tag"]
@@ -769,8 +772,16 @@ def tag_objects():
             pos = (0.0, 0.0, top)  # a single tag's object frame is the tag's own: on top of the object
         elif abs(pos[2] - top) > 1e-9 or abs(pos[0]) > 1e-9 or abs(pos[1]) > 1e-9:
             sys.exit("%s: objects.%s: the bundle places tag %d at %s, not on the top face (z = %g)" % (path, name, tag, pos, top))
-        out[name] = dict(o, family=family, tag=tag, tag_size=size, tag_pos=pos, top=top)
+        # every tag the object carries: a bundle's all (the cube's five faces), else the top one
+        tags = bundle_of.get(tag, [(tag, size, pos, (0.0, 0.0, 0.0))])
+        out[name] = dict(o, family=family, tag=tag, tag_size=size, tag_pos=pos, top=top, tags=tags)
     return out
+
+
+def rpy_quat(rpy):
+    """R = Rz(yaw) Ry(pitch) Rx(roll), as URDF and config/tags/objects.yaml, as (w, x, y, z)."""
+    r, p, y = rpy
+    return quat_mul(quat_mul(axis_angle_quat((0, 0, 1), y), axis_angle_quat((0, 1, 0), p)), axis_angle_quat((1, 0, 0), r))
 
 
 def tag_mesh(half, t):
@@ -791,18 +802,31 @@ def xhand_object_scene(name, o):
     hand.root.quat = quat
     # elliptic cones as in the MyoHand scenes: a resting object does not creep
     hand.options = 'cone="elliptic" impratio="10"'
-    tex = "apriltag_%s_%d" % (o["family"], o["tag"])
     total = 10 if o["family"] == "tag36h11" else None  # the family's total width in cells (8 inside its white ring)
     if total is None:
         sys.exit("xhand scenes: family %s has no known layout here" % o["family"])
-    # the sticker carries the tag and its white ring: the black border's edge is the tag's size
-    half = o["tag_size"] * total / (total - 2) / 2
-    verts, uv, faces = tag_mesh(half, XHAND_TAG_THICKNESS / 2)
-    assets = ['<!-- the tag texture: blank here, drawn from the family\'s bits by the renderer -->',
-              '<texture name="%s" type="2d" builtin="flat" rgb1="1 1 1" width="%d" height="%d"/>'
-              % (tex, total * XHAND_TAG_TEXELS_PER_CELL, total * XHAND_TAG_TEXELS_PER_CELL),
-              '<material name="tag" texture="%s" specular="0" shininess="0" reflectance="0"/>' % tex,
-              '<mesh name="tag_sticker" vertex="%s" texcoord="%s" face="%s"/>' % (verts, uv, faces)]
+    assets = ['<!-- the tag textures: blank here, drawn from the family\'s bits by the renderer -->']
+    stickers = []  # the object body's tag geoms and sites, one per tag it carries
+    for tag_id, size, pos, rpy in o["tags"]:
+        tex = "apriltag_%s_%d" % (o["family"], tag_id)
+        # the sticker carries the tag and its white ring: the black border's edge is the tag's size
+        half = size * total / (total - 2) / 2
+        verts, uv, faces = tag_mesh(half, XHAND_TAG_THICKNESS / 2)
+        # the top tag keeps the plain names (the scene's first tag, ObjectScene's and the tests')
+        suffix = "" if tag_id == o["tag"] else "_%d" % tag_id
+        assets += ['<texture name="%s" type="2d" builtin="flat" rgb1="1 1 1" width="%d" height="%d"/>'
+                   % (tex, total * XHAND_TAG_TEXELS_PER_CELL, total * XHAND_TAG_TEXELS_PER_CELL),
+                   '<material name="tag%s" texture="%s" specular="0" shininess="0" reflectance="0"/>' % (suffix, tex),
+                   '<mesh name="tag_sticker%s" vertex="%s" texcoord="%s" face="%s"/>' % (suffix, verts, uv, faces)]
+        q = tuple(round(c, 7) + 0.0 for c in rpy_quat(rpy))  # 3.1415927 is not quite pi: no 1e-8 noise in the file
+        normal = rotate(q, (0, 0, 1))
+        # the sticker's middle half its thickness out of the face; the site on the face, in the tag's frame
+        # (a site keeps its frame, while MuJoCo turns a mesh geom's to its principal axes)
+        gpos = tuple(round(pos[i] + normal[i] * XHAND_TAG_THICKNESS / 2, 9) + 0.0 for i in range(3))
+        turn = '' if q == (1.0, 0.0, 0.0, 0.0) else ' quat="%s"' % fmt(q)
+        stickers += ['  <geom name="object_tag%s" type="mesh" mesh="tag_sticker%s" material="tag%s" pos="%s"%s '
+                     'mass="1e-6" contype="0" conaffinity="0"/>' % (suffix, suffix, suffix, fmt(gpos), turn),
+                     '  <site name="object_tag%s" pos="%s"%s size="0.002"/>' % (suffix, fmt(pos), turn)]
     kinds = {"box": "box", "cylinder": "cylinder", "sphere": "sphere"}
     centre = XHAND_PALM_CENTRE[:2] + (XHAND_START_ALONG_PALM.get(o["shape"], XHAND_PALM_CENTRE[2]),)
     palm = rotate(quat, centre)
@@ -811,15 +835,13 @@ def xhand_object_scene(name, o):
     h = o["top"] + 0.002
     start = tuple(palm[i] + up[i] * h for i in range(3))
     tilt = axis_angle_quat((1, 0, 0), xhand_scene_tilt(o["shape"]))
-    tpos = (o["tag_pos"][0], o["tag_pos"][1], o["tag_pos"][2] + XHAND_TAG_THICKNESS / 2)
     world = ['<!-- the object: its frame is the tracker\'s object frame (config/tags/objects.yaml) -->',
              '<body name="object" pos="%s" quat="%s">' % (fmt(start), fmt(tilt)),
              '  <freejoint name="object_free"/>',
              '  <geom name="object" type="%s" size="%s" mass="%.6g" condim="4" friction="%s" contype="%d" conaffinity="%d" rgba="%s"/>'
              % (kinds[o["shape"]], fmt(o["size"]), o["mass"], XHAND_OBJECT_FRICTION, Hand.OBJECT_BIT,
                 Hand.FINGER_BITS | Hand.BASE_BIT, fmt(o["rgba"])),
-             '  <geom name="object_tag" type="mesh" mesh="tag_sticker" material="tag" pos="%s" mass="1e-6" contype="0" conaffinity="0"/>' % fmt(tpos),
-             '  <site name="object_tag" pos="%s" size="0.002"/>' % fmt(o["tag_pos"])]
+             ] + stickers
     if o["shape"] == "cylinder":
         # MuJoCo 2.2 finds one contact between a cylinder's flat end and a box (a
         # general convex test), and a standing cylinder rocks on it (0.25 rad/s seen,

@@ -8,19 +8,27 @@
 # continues where it stopped (its run in docs/results/real_inhand_runs/<object>).
 #   bash scripts/real_inhand_rehearsal.sh [cube|orange|cylinder ...]   (default: all three)
 # Budgets: EXPLORE_SECONDS (1200), ONLINE_SECONDS (1800), EVAL_TARGETS (10); WARM_START=true
-# plans each step from the last plan shifted (default false: the authors' CEM from mean 0).
+# plans each step from the last plan shifted (default false: the authors' CEM from mean 0);
+# CAMERA_POSE=tilted renders from config/cameras/tilted.yaml (default: straight above);
+# RUN_SUFFIX=_x keeps the run in real_inhand_runs/<object>_x and its rows in
+# docs/results/real_inhand_<object>_x.csv (default: the main runs and real_inhand.csv).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 objects=("$@")
 [ ${#objects[@]} -gt 0 ] || objects=(cube orange cylinder)
+tables=()
 for object in "${objects[@]}"; do
   echo "== $object"
   start=$(date +%s)
+  suffix="${RUN_SUFFIX:-}"
+  csv="$PWD/docs/results/real_inhand.csv"
+  [ -z "$suffix" ] || csv="$PWD/docs/results/real_inhand_${object}${suffix}.csv"
   roslaunch modex real_inhand.launch emulated:=true object:="$object" \
-    run_dir:="$PWD/docs/results/real_inhand_runs/$object" csv:="$PWD/docs/results/real_inhand.csv" \
+    run_dir:="$PWD/docs/results/real_inhand_runs/$object$suffix" csv:="$csv" camera_pose:="${CAMERA_POSE:-}" \
     explore_seconds:="${EXPLORE_SECONDS:-1200}" online_seconds:="${ONLINE_SECONDS:-1800}" \
     eval_targets:="${EVAL_TARGETS:-10}" rollout_steps:=100 iteration_rollouts:=20 object_epochs:=20 \
     warm_start:="${WARM_START:-false}"
   echo "== $object: $(( ($(date +%s) - start) / 60 )) min of wall time"
+  [[ " ${tables[*]} " == *" $csv "* ]] || tables+=("$csv")
 done
-python3 scripts/real_inhand_table.py docs/results/real_inhand.csv
+for csv in "${tables[@]}"; do python3 scripts/real_inhand_table.py "$csv"; done

@@ -12,10 +12,22 @@
   <asset>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.2 0.3 0.4" rgb2="0.3 0.4 0.5" width="256" height="256"/>
     <material name="grid" texture="grid" texrepeat="8 8" reflectance="0.1"/>
-    <!-- the tag texture: blank here, drawn from the family's bits by the renderer -->
+    <!-- the tag textures: blank here, drawn from the family's bits by the renderer -->
     <texture name="apriltag_tag36h11_0" type="2d" builtin="flat" rgb1="1 1 1" width="160" height="160"/>
     <material name="tag" texture="apriltag_tag36h11_0" specular="0" shininess="0" reflectance="0"/>
     <mesh name="tag_sticker" vertex="-0.025 -0.025 0.0002 0.025 -0.025 0.0002 0.025 0.025 0.0002 -0.025 0.025 0.0002 -0.025 -0.025 -0.0002 0.025 -0.025 -0.0002 0.025 0.025 -0.0002 -0.025 0.025 -0.0002" texcoord="0 1 1 1 1 0 0 0 0 1 1 1 1 0 0 0" face="0 1 2 0 2 3 4 6 5 4 7 6 0 4 5 0 5 1 1 5 6 1 6 2 2 6 7 2 7 3 3 7 4 3 4 0"/>
+    <texture name="apriltag_tag36h11_1" type="2d" builtin="flat" rgb1="1 1 1" width="160" height="160"/>
+    <material name="tag_1" texture="apriltag_tag36h11_1" specular="0" shininess="0" reflectance="0"/>
+    <mesh name="tag_sticker_1" vertex="-0.025 -0.025 0.0002 0.025 -0.025 0.0002 0.025 0.025 0.0002 -0.025 0.025 0.0002 -0.025 -0.025 -0.0002 0.025 -0.025 -0.0002 0.025 0.025 -0.0002 -0.025 0.025 -0.0002" texcoord="0 1 1 1 1 0 0 0 0 1 1 1 1 0 0 0" face="0 1 2 0 2 3 4 6 5 4 7 6 0 4 5 0 5 1 1 5 6 1 6 2 2 6 7 2 7 3 3 7 4 3 4 0"/>
+    <texture name="apriltag_tag36h11_2" type="2d" builtin="flat" rgb1="1 1 1" width="160" height="160"/>
+    <material name="tag_2" texture="apriltag_tag36h11_2" specular="0" shininess="0" reflectance="0"/>
+    <mesh name="tag_sticker_2" vertex="-0.025 -0.025 0.0002 0.025 -0.025 0.0002 0.025 0.025 0.0002 -0.025 0.025 0.0002 -0.025 -0.025 -0.0002 0.025 -0.025 -0.0002 0.025 0.025 -0.0002 -0.025 0.025 -0.0002" texcoord="0 1 1 1 1 0 0 0 0 1 1 1 1 0 0 0" face="0 1 2 0 2 3 4 6 5 4 7 6 0 4 5 0 5 1 1 5 6 1 6 2 2 6 7 2 7 3 3 7 4 3 4 0"/>
+    <texture name="apriltag_tag36h11_3" type="2d" builtin="flat" rgb1="1 1 1" width="160" height="160"/>
+    <material name="tag_3" texture="apriltag_tag36h11_3" specular="0" shininess="0" reflectance="0"/>
+    <mesh name="tag_sticker_3" vertex="-0.025 -0.025 0.0002 0.025 -0.025 0.0002 0.025 0.025 0.0002 -0.025 0.025 0.0002 -0.025 -0.025 -0.0002 0.025 -0.025 -0.0002 0.025 0.025 -0.0002 -0.025 0.025 -0.0002" texcoord="0 1 1 1 1 0 0 0 0 1 1 1 1 0 0 0" face="0 1 2 0 2 3 4 6 5 4 7 6 0 4 5 0 5 1 1 5 6 1 6 2 2 6 7 2 7 3 3 7 4 3 4 0"/>
+    <texture name="apriltag_tag36h11_4" type="2d" builtin="flat" rgb1="1 1 1" width="160" height="160"/>
+    <material name="tag_4" texture="apriltag_tag36h11_4" specular="0" shininess="0" reflectance="0"/>
+    <mesh name="tag_sticker_4" vertex="-0.025 -0.025 0.0002 0.025 -0.025 0.0002 0.025 0.025 0.0002 -0.025 0.025 0.0002 -0.025 -0.025 -0.0002 0.025 -0.025 -0.0002 0.025 0.025 -0.0002 -0.025 0.025 -0.0002" texcoord="0 1 1 1 1 0 0 0 0 1 1 1 1 0 0 0" face="0 1 2 0 2 3 4 6 5 4 7 6 0 4 5 0 5 1 1 5 6 1 6 2 2 6 7 2 7 3 3 7 4 3 4 0"/>
   </asset>
   <worldbody>
     <light pos="0 -0.6 0.8" dir="0 0.6 -0.8" directional="true"/>
@@ -82,6 +94,14 @@
       <geom name="object" type="box" size="0.025 0.025 0.025" mass="0.08" condim="4" friction="1 0.01 0.0001" contype="2048" conaffinity="2047" rgba="0.9 0.9 0.88 1"/>
       <geom name="object_tag" type="mesh" mesh="tag_sticker" material="tag" pos="0 0 0.0252" mass="1e-6" contype="0" conaffinity="0"/>
       <site name="object_tag" pos="0 0 0.025" size="0.002"/>
+      <geom name="object_tag_1" type="mesh" mesh="tag_sticker_1" material="tag_1" pos="0 -0.0252 0" quat="0.707107 0.707107 0 0" mass="1e-6" contype="0" conaffinity="0"/>
+      <site name="object_tag_1" pos="0 -0.025 0" quat="0.707107 0.707107 0 0" size="0.002"/>
+      <geom name="object_tag_2" type="mesh" mesh="tag_sticker_2" material="tag_2" pos="0.0252 0 0" quat="0.5 0.5 0.5 0.5" mass="1e-6" contype="0" conaffinity="0"/>
+      <site name="object_tag_2" pos="0.025 0 0" quat="0.5 0.5 0.5 0.5" size="0.002"/>
+      <geom name="object_tag_3" type="mesh" mesh="tag_sticker_3" material="tag_3" pos="0 0.0252 0" quat="0 0 0.707107 0.707107" mass="1e-6" contype="0" conaffinity="0"/>
+      <site name="object_tag_3" pos="0 0.025 0" quat="0 0 0.707107 0.707107" size="0.002"/>
+      <geom name="object_tag_4" type="mesh" mesh="tag_sticker_4" material="tag_4" pos="-0.0252 0 0" quat="0.5 0.5 -0.5 -0.5" mass="1e-6" contype="0" conaffinity="0"/>
+      <site name="object_tag_4" pos="-0.025 0 0" quat="0.5 0.5 -0.5 -0.5" size="0.002"/>
     </body>
   </worldbody>
   <actuator>

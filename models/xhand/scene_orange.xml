@@ -12,7 +12,7 @@
   <asset>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.2 0.3 0.4" rgb2="0.3 0.4 0.5" width="256" height="256"/>
     <material name="grid" texture="grid" texrepeat="8 8" reflectance="0.1"/>
-    <!-- the tag texture: blank here, drawn from the family's bits by the renderer -->
+    <!-- the tag textures: blank here, drawn from the family's bits by the renderer -->
     <texture name="apriltag_tag36h11_20" type="2d" builtin="flat" rgb1="1 1 1" width="160" height="160"/>
     <material name="tag" texture="apriltag_tag36h11_20" specular="0" shininess="0" reflectance="0"/>
     <mesh name="tag_sticker" vertex="-0.015625 -0.015625 0.0002 0.015625 -0.015625 0.0002 0.015625 0.015625 0.0002 -0.015625 0.015625 0.0002 -0.015625 -0.015625 -0.0002 0.015625 -0.015625 -0.0002 0.015625 0.015625 -0.0002 -0.015625 0.015625 -0.0002" texcoord="0 1 1 1 1 0 0 0 0 1 1 1 1 0 0 0" face="0 1 2 0 2 3 4 6 5 4 7 6 0 4 5 0 5 1 1 5 6 1 6 2 2 6 7 2 7 3 3 7 4 3 4 0"/>

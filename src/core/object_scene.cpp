@@ -72,12 +72,23 @@ ObjectScene::ObjectScene(const std::string& object, const std::string& root)
     joint_dof_.push_back(model_->jnt_dofadr[j]);
   }
   if (object_qpos_ < 0) fail("the body 'object' has no free joint");
-  tag_geom_ = mj_name2id(model_, mjOBJ_GEOM, "object_tag");
-  if (tag_geom_ < 0 || model_->geom_type[tag_geom_] != mjGEOM_MESH || model_->geom_bodyid[tag_geom_] != object_body_) {
+  // the tags it carries: a sticker geom and a site (the tag's frame: MuJoCo keeps a site's,
+  // while it turns a mesh geom's to its principal axes) of one name, "object_tag" the top one
+  for (int g = 0; g < model_->ngeom; ++g) {
+    const char* n = mj_id2name(model_, mjOBJ_GEOM, g);
+    const std::string name = n ? n : "";
+    if (name.rfind("object_tag", 0) != 0) continue;
+    const int site = mj_name2id(model_, mjOBJ_SITE, name.c_str());
+    if (model_->geom_type[g] != mjGEOM_MESH || model_->geom_bodyid[g] != object_body_ || site < 0 ||
+        model_->site_bodyid[site] != object_body_) {
+      fail("the tag '" + name + "' must be a mesh geom and a site of that name on the body 'object'");
+    }
+    // a square sticker: its bounding radius is the half-diagonal
+    tags_.push_back({g, site, model_->geom_rbound[g] / std::sqrt(2.0)});
+  }
+  if (mj_name2id(model_, mjOBJ_GEOM, "object_tag") < 0 || tags_.empty()) {
     fail("no tag sticker: a mesh geom 'object_tag' on the body 'object'");
   }
-  // a square sticker: its bounding radius is the half-diagonal (the mesh's own axes are MuJoCo's, see tagInSight)
-  tag_half_ = model_->geom_rbound[tag_geom_] / std::sqrt(2.0);
   if (static_cast<int>(joint_names_.size()) != hand_.joint_dim) {
     fail("the hand has " + std::to_string(joint_names_.size()) + " joints, the YAML says " + std::to_string(hand_.joint_dim));
   }
@@ -170,26 +181,28 @@ Eigen::Isometry3d ObjectScene::objectPose() const { return bodyPose(data_, objec
 Eigen::Isometry3d ObjectScene::objectPoseOf(const mjData* d) const { return bodyPose(d, object_body_); }
 
 bool ObjectScene::tagInSight(const mjData* d, const Eigen::Vector3d& eye) const {
-  // the object's frame, not the sticker geom's: MuJoCo turns a mesh geom's frame to its
-  // principal axes, so the sticker's own z need not be its normal
-  const Eigen::Isometry3d pose = objectPoseOf(d);
-  const Eigen::Matrix3d R = pose.linear();
-  const Eigen::Vector3d centre = Eigen::Map<const Eigen::Vector3d>(d->geom_xpos + 3 * tag_geom_);
-  if (R.col(2).dot((eye - centre).normalized()) < std::cos(70.0 * M_PI / 180)) return false;
-  // a 5 x 5 grid over the middle 70 % of the sticker (its black square is 80 %): the
-  // rule that agreed best with the tracker (test_object_scene, 57 of 60 states; the whole
-  // black square 51, as the detector survives a corner of its border covered)
-  for (int i = 0; i < 5; ++i) {
-    for (int j = 0; j < 5; ++j) {
-      const double x = 0.7 * tag_half_ * (i - 2) / 2.0, y = 0.7 * tag_half_ * (j - 2) / 2.0;
-      const Eigen::Vector3d toward = centre + R.col(0) * x + R.col(1) * y - eye;
-      int hit = -1;
-      const mjtNum distance = mj_ray(model_, d, eye.data(), toward.data(), nullptr, 1, -1, &hit);
-      // the vector's length is the distance to the point: the ray must meet the object at about 1
-      if (hit < 0 || model_->geom_bodyid[hit] != object_body_ || distance < 0.98) return false;
+  for (const Tag& t : tags_) {
+    // the tag's frame from its site: z out of the printed face, x and y along its edges
+    const Eigen::Matrix3d R = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(d->site_xmat + 9 * t.site);
+    const Eigen::Vector3d centre = Eigen::Map<const Eigen::Vector3d>(d->geom_xpos + 3 * t.geom);
+    if (R.col(2).dot((eye - centre).normalized()) < std::cos(70.0 * M_PI / 180)) continue;
+    // a 5 x 5 grid over the middle 70 % of the sticker (its black square is 80 %): the
+    // rule that agreed best with the tracker (test_object_scene, 57 of 60 states; the whole
+    // black square 51, as the detector survives a corner of its border covered)
+    bool seen = true;
+    for (int i = 0; i < 5 && seen; ++i) {
+      for (int j = 0; j < 5 && seen; ++j) {
+        const double x = 0.7 * t.half * (i - 2) / 2.0, y = 0.7 * t.half * (j - 2) / 2.0;
+        const Eigen::Vector3d toward = centre + R.col(0) * x + R.col(1) * y - eye;
+        int hit = -1;
+        const mjtNum distance = mj_ray(model_, d, eye.data(), toward.data(), nullptr, 1, -1, &hit);
+        // the vector's length is the distance to the point: the ray must meet the object at about 1
+        seen = hit >= 0 && model_->geom_bodyid[hit] == object_body_ && distance >= 0.98;
+      }
     }
+    if (seen) return true;
   }
-  return true;
+  return false;
 }
 
 // A free joint's qvel: linear velocity in the world frame, then angular velocity in the body frame.

@@ -1,5 +1,7 @@
 #include "modex/render/scene_camera.h"
 
+#include <yaml-cpp/yaml.h>
+
 #include <opencv2/imgproc.hpp>
 
 #include <cmath>
@@ -80,6 +82,37 @@ Eigen::Isometry3d lookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& targ
   T.linear().col(1) = zn.cross(x.normalized());
   T.translation() = eye;
   return T;
+}
+
+Placement loadPlacement(const std::string& name_or_path, const std::string& package_root) {
+  const bool is_path = name_or_path.find('/') != std::string::npos || name_or_path.size() > 5 &&
+                       name_or_path.compare(name_or_path.size() - 5, 5, ".yaml") == 0;
+  const std::string path = is_path ? name_or_path : package_root + "/config/cameras/" + name_or_path + ".yaml";
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path);
+  } catch (const YAML::Exception& e) {
+    throw Error("camera placement " + path + ": " + e.what() + (is_path ? "" : " (a name of config/cameras/, or a path)"));
+  }
+  Placement p;
+  for (const auto& [key, value] : {std::pair<const char*, Eigen::Vector3d*>{"position", &p.eye},
+                                   {"look_at", &p.target}, {"up", &p.up}}) {
+    const YAML::Node n = root[key];
+    if (!n) continue;
+    try {
+      if (!n.IsSequence() || n.size() != 3) throw YAML::Exception(YAML::Mark(), "not a list of 3");
+      for (int i = 0; i < 3; ++i) (*value)[i] = n[i].as<double>();
+    } catch (const YAML::Exception&) {
+      throw Error("camera placement " + path + ": " + key + " must be a list of 3 numbers");
+    }
+    if (!value->allFinite()) throw Error("camera placement " + path + ": " + key + " must be finite");
+  }
+  try {
+    p.pose();
+  } catch (const Error& e) {
+    throw Error("camera placement " + path + ": " + e.what());
+  }
+  return p;
 }
 
 SceneCamera::SceneCamera(const mjModel* scene, const Intrinsics& intrinsics, const Effects& effects)

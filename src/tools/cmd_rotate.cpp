@@ -44,13 +44,19 @@ int evalRotateSim(const Args& args) {
   auto dyn = std::make_unique<plan::RotationSimDynamics>(&scene, 50, threads);
   plan::RotationSimDynamics* sim = dyn.get();
   const bool keep_tag = args.flag("keep-tag-in-sight", false);
-  if (keep_tag) sim->keepTagInSight(render::Placement().eye);
+  // the camera whose view of the tags is counted (and kept, with --keep-tag-in-sight):
+  // a placement of config/cameras/ (or a file), default the sim camera's above the palm
+  const Eigen::Vector3d eye =
+      args.options.count("camera") ? render::loadPlacement(args.get("camera", ""), defaultPackageRoot()).eye
+                                   : render::Placement().eye;
+  if (keep_tag) sim->keepTagInSight(eye);
   plan::InHandMpc mpc(std::move(dyn), cfg);
   std::printf(
       "rotation SIM+CEM, %s: CEM %d x %d x %d on %d thread(s), variance %.2f, warm start %s, position weight %.2f, "
-      "a hidden tag counted as lost %s, %d steps (%.1f s) a target\n",
+      "a hidden tag counted as lost %s, camera at (%.3f, %.3f, %.3f), %d steps (%.1f s) a target\n",
       object.c_str(), samples, cfg.horizon, cfg.iterations, threads, cfg.initial_variance,
-      cfg.warm_start ? "true" : "false", cost_cfg.position_weight, keep_tag ? "true" : "false", steps, 0.1 * steps);
+      cfg.warm_start ? "true" : "false", cost_cfg.position_weight, keep_tag ? "true" : "false", eye.x(), eye.y(), eye.z(),
+      steps, 0.1 * steps);
   int solved = 0;
   for (size_t k = 0; k < targets.size(); ++k) {
     scene.reset(k);
@@ -61,8 +67,7 @@ int evalRotateSim(const Args& args) {
     mpc.reseed(k);  // and forgets the last target's plan
     const auto t0 = std::chrono::steady_clock::now();
     double turned = 0, best = 1e9;
-    int used = 0, hidden = 0;  // steps that ended with the tag out of the default camera's sight
-    const Eigen::Vector3d eye = render::Placement().eye;
+    int used = 0, hidden = 0;  // steps that ended with every tag out of the camera's sight
     for (; used < steps; ++used) {
       const Eigen::VectorXd s = sim->stateOf(scene.mjdata());
       turned = rotationAboutOwnZ(start, scene.objectPose());

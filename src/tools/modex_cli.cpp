@@ -104,6 +104,8 @@ const char* kUsage =
     "  eval rotate-sim [--object cube|orange|cylinder] [--targets 15,45,90] [--samples 200] [--steps 50] [--threads T]\n"
     "        [--horizon 7] [--iterations 3] [--variance 1] [--warm-start false] [--position-weight 2]\n"
     "        [--keep-tag-in-sight false (true: a rollout step that hides the tag costs as a drop)]\n"
+    "        [--camera tilted (config/cameras/<name>.yaml or a file: the camera whose view of the tags counts;\n"
+    "        default the sim camera's, above the palm)]\n"
     "                                the XHAND rotation planned through the scene itself (SIM+CEM): what a perfect\n"
     "                                model would let the planner do (docs/real_inhand.md)\n"
     "  eval rotate-reach [--object cube|orange|cylinder] [--trials 200] [--phases 2] [--seconds 1]\n"

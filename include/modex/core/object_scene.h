@@ -66,10 +66,11 @@ class ObjectScene {
   Eigen::VectorXd jointPositionsOf(const mjData* d) const;
   Eigen::Isometry3d objectPoseOf(const mjData* d) const;
 
-  // Whether a camera at `eye` (world) could see the object's top tag in state `d`: its
-  // face turned towards the eye (within 70 deg) and every point of a 5 x 5 grid over the
-  // middle of its square reached by a straight ray from the eye that meets the object
-  // first, no finger in between. Geometry only, no rendering: for the planner's
+  // Whether a camera at `eye` (world) could see one of the object's tags in state `d`
+  // (the top one, or any face of a bundle such as the cube's five): its face turned
+  // towards the eye (within 70 deg) and every point of a 5 x 5 grid over the middle of
+  // its square reached by a straight ray from the eye that meets the object first, no
+  // finger in between. Geometry only, no rendering: for the planner's
   // diagnostics (`modex eval rotate-sim`), never for the loop, which has its camera.
   bool tagInSight(const mjData* d, const Eigen::Vector3d& eye) const;
 
@@ -86,8 +87,11 @@ class ObjectScene {
   std::vector<std::string> joint_names_;
   std::vector<int> actuators_, joint_qpos_, joint_dof_, tips_;
   int hand_body_ = -1, object_body_ = -1, object_qpos_ = -1, object_dof_ = -1;
-  int tag_geom_ = -1;        // the top tag's sticker (geom "object_tag")
-  double tag_half_ = 0;      // its half-size, m
+  struct Tag {
+    int geom = -1, site = -1;  // the sticker "object_tag[_<id>]" and its frame
+    double half = 0;           // the sticker's half-size, m
+  };
+  std::vector<Tag> tags_;  // the top tag first
   Eigen::VectorXd action_;
 };
 

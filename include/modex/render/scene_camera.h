@@ -57,6 +57,13 @@ struct Placement {
   Eigen::Isometry3d pose() const { return lookAt(eye, target, up); }
 };
 
+// A placement from a YAML file with `position`, `look_at` and `up` (3 numbers each,
+// world, m; a key left out keeps the default's), as sim_camera_node's parameters of
+// the same names: config/cameras/<name>.yaml. `name_or_path` is a name there or a
+// path. A missing file, a bad key or value, or a pose lookAt refuses: modex::Error
+// naming the file and the key.
+Placement loadPlacement(const std::string& name_or_path, const std::string& package_root);
+
 class SceneCamera {
  public:
   // Renders its own copy of `model` (tag textures drawn, drawTagTextures); the
