@@ -3,6 +3,7 @@
 # drawn (docs/real_inhand.md): real_inhand.launch without the rehearsal (its own ROS
 # master), one ~rotate call with MODEL from the scene's start, a frame a second.
 #   bash scripts/render_rotation_strip.sh MODEL [object] [target_deg] [out.png]
+# CAMERA_POSE=tilted renders from config/cameras/tilted.yaml (default: straight above).
 set -euo pipefail
 SRC="$(cd "$(dirname "$0")/.." && pwd)"
 model=${1:?usage: render_rotation_strip.sh MODEL [object] [target_deg] [out.png]}
@@ -13,7 +14,7 @@ tmp=$(mktemp -d)
 port=${MODEX_STRIP_ROS_PORT:-11811}
 export ROS_MASTER_URI=http://localhost:$port
 roslaunch -p "$port" modex real_inhand.launch emulated:=true rehearse:=false object:="$object" \
-  rotate_model:="$(realpath "$model")" > "$tmp/launch.log" 2>&1 &
+  rotate_model:="$(realpath "$model")" camera_pose:="${CAMERA_POSE:-}" > "$tmp/launch.log" 2>&1 &
 launch=$!
 trap 'kill $launch 2>/dev/null; wait $launch 2>/dev/null || true; rm -rf "$tmp"' EXIT
 sleep 5

@@ -185,7 +185,8 @@ TEST(InHandSimNode, TheObjectStateMatchesTheTaskStateAndComesOnItsTopicWithTf) {
   tf2_ros::TransformListener listener(tf);
   ros::AsyncSpinner spinner(1);
   spinner.start();
-  ros::WallDuration(1.0).sleep();  // connect: tf is not latched, and in lockstep it comes only with a step
+  // tf is not latched, and in lockstep it comes only with a step: connect first
+  ASSERT_TRUE(modex_test::waitForTfPublishers()) << "the /tf publishers did not connect within 10 s";
 
   ASSERT_TRUE(reset(21, "capsule_large").response.success);
   const auto s = step(curl(), 8);
@@ -266,7 +267,7 @@ TEST(InHandSimNode, TheObjectStateMatchesTheTaskStateAndComesOnItsTopicWithTf) {
 TEST(InHandSimNode, RobotStatePublisherShowsTheScenesHandPalmUp) {
   tf2_ros::Buffer tf;
   tf2_ros::TransformListener listener(tf);
-  ros::WallDuration(1.0).sleep();  // connect
+  ASSERT_TRUE(modex_test::waitForTfPublishers()) << "the /tf publishers did not connect within 10 s";
   ASSERT_TRUE(reset(1, "box_small").response.success);
   step(curl(), 6);
   const auto r = reset(8, "ellipsoid_large");  // a reset's state is consistent: joints and sites of one pose
