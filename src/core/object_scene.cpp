@@ -187,8 +187,9 @@ bool ObjectScene::tagInSight(const mjData* d, const Eigen::Vector3d& eye) const 
     const Eigen::Vector3d centre = Eigen::Map<const Eigen::Vector3d>(d->geom_xpos + 3 * t.geom);
     if (R.col(2).dot((eye - centre).normalized()) < std::cos(70.0 * M_PI / 180)) continue;
     // a 5 x 5 grid over the middle 70 % of the sticker (its black square is 80 %): the
-    // rule that agreed best with the tracker (test_object_scene, 57 of 60 states; the whole
-    // black square 51, as the detector survives a corner of its border covered)
+    // rule that agreed best with the tracker (test_object_scene, 57 of 60 states with the top
+    // tag alone, 55 with the cube's five; the whole black square 51, as the detector
+    // survives a corner of its border covered)
     bool seen = true;
     for (int i = 0; i < 5 && seen; ++i) {
       for (int j = 0; j < 5 && seen; ++j) {
