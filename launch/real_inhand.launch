@@ -44,6 +44,9 @@
   <arg name="rotate_model" default=""/>
   <arg name="link" default="/tmp/modex_xhand_emulated"/>  <!-- wire:=true: the emulator's pseudo-terminal -->
   <arg name="camera_pose" default=""/>  <!-- a file of config/cameras/ (tilted): the rendered camera's pose; default straight above the palm -->
+  <!-- the tracker's yaw relative to this frame's axes (tf from it to the camera): a camera at a slant needs it
+       (docs/vision.md); "" = relative to the camera-facing orientation. The rendered camera publishes world -> itself. -->
+  <arg name="yaw_reference_frame" default="$(eval 'world' if camera_pose else '')"/>
   <arg name="camera_prefix" default=""/>  <!-- a launch-prefix for the rendered camera (the rehearsal test starts it late) -->
 
   <!-- the hand -->
@@ -87,6 +90,7 @@
   </node>
   <node name="tag_tracker" pkg="modex" type="tag_tracker_node" output="screen" required="true">
     <param name="config" value="$(find modex)/config/tags/objects.yaml"/>
+    <param name="yaw_reference_frame" value="$(arg yaw_reference_frame)"/>
     <remap from="image" to="$(arg image)"/>
     <remap from="camera_info" to="$(arg camera_info)"/>
   </node>

@@ -13,6 +13,7 @@
 
 #include "modex/core/error.h"
 #include "modex/core/object_scene.h"
+#include "modex/core/rotation_task.h"
 #include "modex/render/scene_camera.h"
 #include "modex/vision/tracker.h"
 
@@ -456,4 +457,47 @@ TEST(SceneCamera, APlacementFileThatIsMissingOrBadIsRefusedNamingIt) {
   }
   const render::Placement t = render::loadPlacement("tilted", defaultPackageRoot());
   EXPECT_GT((t.eye - render::Placement{}.eye).norm(), 0.1);  // not the default
+}
+
+// The yaw from a camera at a slant: relative to the world's axes (the tracker given the
+// camera's orientation, as tag_tracker_node's ~yaw_reference_frame does) a turn of the
+// cube about its own z reads as the ground truth's turn (rotationAboutOwnZ, the
+// rehearsal's truth) also when the cube tilts; relative to the camera-facing
+// orientation (the default, right for the camera above) a tilt leaks into the yaw.
+TEST(SceneCamera, FromATiltedCameraTheYawAgainstTheWorldsAxesIsTheTurnAboutTheCubesZ) {
+  const vision::TrackerConfig cfg = vision::loadTrackerConfig(kTags);
+  const render::Placement tilted = render::loadPlacement("tilted", defaultPackageRoot());
+  ObjectScene s("cube");
+  settle(s, 1.0);
+  Rendering r(s, {}, tilted);
+  vision::TagTracker facing(cfg), world(cfg);
+  world.setYawReference(r.camera->pose().linear().transpose());  // camera_R_world
+  auto yaw = [&](vision::TagTracker& t) {
+    const auto res = t.process(r.grey(s), cameraModel());
+    EXPECT_EQ(res.poses.size(), 1u);
+    return res.poses.empty() ? std::nan("") : res.poses[0].state.yaw;
+  };
+  const Eigen::Isometry3d start = s.objectPose();
+  const double facing0 = yaw(facing), world0 = yaw(world);
+  double worst_world = 0, worst_facing = 0;
+  for (const auto& [turn_deg, tilt_deg, axis] : {std::tuple{30.0, 0.0, 0}, std::tuple{30.0, 10.0, 0},
+                                                 std::tuple{-20.0, 10.0, 1}, std::tuple{45.0, -8.0, 1}}) {
+    Eigen::Isometry3d p = start;
+    p.linear() = Eigen::AngleAxisd(tilt_deg * M_PI / 180, axis == 0 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY()) *
+                 start.linear() * Eigen::AngleAxisd(turn_deg * M_PI / 180, Eigen::Vector3d::UnitZ());
+    ASSERT_TRUE(s.setObjectPose(p));
+    const double truth = rotationAboutOwnZ(start, s.objectPose());
+    const double by_world = std::remainder(yaw(world) - world0 - truth, 2 * M_PI);
+    const double by_facing = std::remainder(yaw(facing) - facing0 - truth, 2 * M_PI);
+    std::printf("turn %+.0f deg, tilt %+.0f deg about world %c: truth %+.2f deg; yaw against the world %+.2f deg off, "
+                "against the camera-facing orientation %+.2f deg off\n",
+                turn_deg, tilt_deg, axis == 0 ? 'x' : 'y', truth * 180 / M_PI, by_world * 180 / M_PI, by_facing * 180 / M_PI);
+    worst_world = std::max(worst_world, std::abs(by_world));
+    worst_facing = std::max(worst_facing, std::abs(by_facing));
+  }
+  EXPECT_LT(worst_world, 0.5 * M_PI / 180);
+  // the reference matters from a slant: without it a 10-degree tilt shows as several degrees of turn
+  EXPECT_GT(worst_facing, 2 * worst_world);
+  EXPECT_THROW(world.setYawReference(2 * Eigen::Matrix3d::Identity()), Error);
+  EXPECT_THROW(world.setYawReference(Eigen::Vector3d(1, 1, -1).asDiagonal()), Error);  // a reflection
 }

@@ -13,7 +13,11 @@
 // Parameters  ~config (YAML path), ~camera_frame (override the image's
 //             frame_id), ~publish_tf (true), ~tf_prefix (""),
 //             ~decimation / ~threads (override the YAML's when set),
-//             ~diagnostics_window (10 s: refusals within it make the status WARN).
+//             ~diagnostics_window (10 s: refusals within it make the status WARN),
+//             ~yaw_reference_frame ("": the state's yaw is relative to the camera-facing
+//             orientation; a frame such as "world": relative to that frame's axes, from
+//             tf reference -> the image's frame, for a camera at a slant, docs/vision.md;
+//             until that tf is known each image is dropped and counted).
 //             A parameter of the wrong type stops the node at start with its name.
 // Every image is checked whole (vision::checkImage: encoding, size limits,
 // step, data size, the CameraInfo's size) before any byte of it is read;
@@ -25,7 +29,9 @@
 #include <ros/ros.h>
 #include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/image_encodings.h>
+#include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_broadcaster.h>
+#include <tf2_ros/transform_listener.h>
 
 #include <algorithm>
 #include <chrono>
@@ -33,6 +39,7 @@
 #include <cstdio>
 #include <limits>
 #include <map>
+#include <memory>
 #include <type_traits>
 
 #include "modex/ObjectState.h"
@@ -55,6 +62,11 @@ class TagTrackerNode {
     camera_frame_ = param<std::string>(pnh, "camera_frame", "", "a string");
     publish_tf_ = param(pnh, "publish_tf", true, "true or false");
     tf_prefix_ = param<std::string>(pnh, "tf_prefix", "", "a string");
+    yaw_reference_frame_ = param<std::string>(pnh, "yaw_reference_frame", "", "a string");
+    if (!yaw_reference_frame_.empty()) {
+      tf_buffer_ = std::make_unique<tf2_ros::Buffer>();
+      tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_);
+    }
     for (const auto& name : tracker_.names()) {
       Outputs& o = outputs_[name];
       o.pose = pnh.advertise<geometry_msgs::PoseStamped>(name + "/pose", 10);
@@ -158,6 +170,18 @@ class TagTrackerNode {
       case vision::ImageFault::layout: refuse(bad_layout_, check.reason); return;
       case vision::ImageFault::camera_mismatch: refuse(mismatch_, check.reason); return;
     }
+    const std::string frame = camera_frame_.empty() ? msg->header.frame_id : camera_frame_;
+    if (!yaw_reference_frame_.empty()) {
+      // the camera's orientation in the reference frame, the latest known (a camera can be moved)
+      try {
+        const auto t = tf_buffer_->lookupTransform(yaw_reference_frame_, frame, ros::Time(0));
+        const auto& q = t.transform.rotation;  // reference_R_camera
+        tracker_.setYawReference(Eigen::Quaterniond(q.w, q.x, q.y, q.z).normalized().toRotationMatrix().transpose());
+      } catch (const std::exception& e) {  // tf2::TransformException, or not a rotation
+        refuse(no_reference_, "no yaw reference: tf " + yaw_reference_frame_ + " -> " + frame + ": " + e.what());
+        return;
+      }
+    }
     const auto t0 = std::chrono::steady_clock::now();
     cv::Mat grey;
     cv_bridge::CvImageConstPtr cv_image;
@@ -184,7 +208,6 @@ class TagTrackerNode {
       ROS_WARN_THROTTLE(10.0, "tag_tracker_node: ignoring tag id(s) %s: not in the config (%lu unknown sightings so far)",
                         ids.c_str(), static_cast<unsigned long>(tracker_.unknownTotal()));
     }
-    const std::string frame = camera_frame_.empty() ? msg->header.frame_id : camera_frame_;
     std::map<std::string, const vision::TrackedPose*> seen;
     for (const auto& p : r.poses) seen[p.name] = &p;
     std::vector<geometry_msgs::TransformStamped> tfs;
@@ -270,6 +293,8 @@ class TagTrackerNode {
     s.add("images refused: step or data size", bad_layout_);
     s.add("images refused: size differs from CameraInfo", mismatch_);
     s.add("images dropped: no CameraInfo", no_info_);
+    s.add("images dropped: no yaw reference tf", no_reference_);
+    s.add("yaw reference", yaw_reference_frame_.empty() ? "facing the camera" : yaw_reference_frame_);
     s.add("CameraInfo refused", bad_info_);
     s.add("frames skipped: tracker error", failed_);
     s.add("unknown tag sightings", static_cast<unsigned long>(tracker_.unknownTotal()));
@@ -284,7 +309,9 @@ class TagTrackerNode {
   diagnostic_updater::Updater updater_;
   vision::TrackerConfig config_;
   vision::TagTracker tracker_;
-  std::string camera_frame_, tf_prefix_;
+  std::string camera_frame_, tf_prefix_, yaw_reference_frame_;
+  std::unique_ptr<tf2_ros::Buffer> tf_buffer_;  // only with ~yaw_reference_frame
+  std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
   bool publish_tf_ = true;
   std::map<std::string, Outputs> outputs_;
   image_transport::Publisher debug_pub_;
@@ -297,7 +324,7 @@ class TagTrackerNode {
   vision::RecentRefusals recent_images_, recent_infos_;
   std::string last_image_refusal_, last_info_refusal_;
   unsigned long images_ = 0, processed_ = 0, bad_encoding_ = 0, bad_size_ = 0, bad_layout_ = 0, mismatch_ = 0, no_info_ = 0,
-                bad_info_ = 0, failed_ = 0, duplicates_ = 0;
+                bad_info_ = 0, failed_ = 0, duplicates_ = 0, no_reference_ = 0;
   double last_ms_ = 0.0;
 };
 

@@ -160,10 +160,19 @@ std::string cameraInfoProblem(const CameraModel& camera, const std::string& mode
   return why;
 }
 
-double stateYaw(const Eigen::Matrix3d& camera_R_object) {
-  const Eigen::Matrix3d R_ref = Eigen::Vector3d(1, -1, -1).asDiagonal();
-  const Eigen::Matrix3d R = R_ref.transpose() * camera_R_object;
+Eigen::Matrix3d cameraFacingReference() { return Eigen::Vector3d(1, -1, -1).asDiagonal(); }
+
+double stateYaw(const Eigen::Matrix3d& camera_R_object, const Eigen::Matrix3d& camera_R_reference) {
+  const Eigen::Matrix3d R = camera_R_reference.transpose() * camera_R_object;
   return std::atan2(R(1, 0) - R(0, 1), R(0, 0) + R(1, 1));
+}
+
+void TagTracker::setYawReference(const Eigen::Matrix3d& R) {
+  if (!R.allFinite() || !(R.transpose() * R).isApprox(Eigen::Matrix3d::Identity(), 1e-6) ||
+      std::abs(R.determinant() - 1.0) > 1e-6) {
+    throw Error("tracker: the yaw reference is not a rotation (orthonormal, determinant 1, finite)");
+  }
+  yaw_reference_ = R;
 }
 
 cv::Point2d normalisedImagePosition(const Eigen::Vector3d& p, const CameraModel& camera) {
@@ -271,7 +280,7 @@ FrameResult TagTracker::process(const cv::Mat& grey, const CameraModel& camera) 
     const cv::Point2d uv = normalisedImagePosition(tp.camera_T_object.translation(), cam);
     tp.state.u = uv.x;
     tp.state.v = uv.y;
-    tp.state.yaw = stateYaw(tp.camera_T_object.linear());
+    tp.state.yaw = stateYaw(tp.camera_T_object.linear(), yaw_reference_);
     // extreme intrinsics or distortion can overflow: a pose that is not finite is no pose
     if (!tp.camera_T_object.matrix().allFinite() || !std::isfinite(tp.state.u) || !std::isfinite(tp.state.v) ||
         !std::isfinite(tp.state.yaw)) {

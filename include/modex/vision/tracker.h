@@ -95,8 +95,17 @@ struct FrameResult {
   int duplicates = 0;                 // extra detections of an id already seen in the frame
 };
 
-// State yaw of a rotation in the camera frame, as defined above.
-double stateYaw(const Eigen::Matrix3d& camera_R_object);
+// The yaw's reference orientation by default: facing the camera, upright
+// (R_ref = diag(1, -1, -1) in the camera frame, as defined above). It equals the world's
+// axes seen by a camera straight above, its image's up along world +y.
+Eigen::Matrix3d cameraFacingReference();
+// State yaw of a rotation in the camera frame: the twist about the object's z of
+// R_refᵀ · camera_R_object, R_ref = camera_R_reference (the reference frame's axes in
+// the camera frame). A camera at a slant should be given its world (or hand) frame as
+// the reference: relative to the camera-facing one, a tilt of the object adds to the
+// yaw once the camera looks at it from the side (docs/vision.md).
+double stateYaw(const Eigen::Matrix3d& camera_R_object,
+                const Eigen::Matrix3d& camera_R_reference = cameraFacingReference());
 // State u, v of a camera-frame point (must be in front of the camera).
 cv::Point2d normalisedImagePosition(const Eigen::Vector3d& p_camera, const CameraModel& camera);
 
@@ -110,6 +119,10 @@ class TagTracker {
   FrameResult process(const cv::Mat& grey, const CameraModel& camera);
 
   const TrackerConfig& config() const { return config_; }
+  // The yaw's reference (stateYaw): the reference frame's axes in the camera frame.
+  // Not a rotation (orthonormal, det +1, finite, within 1e-6): modex::Error, unchanged.
+  void setYawReference(const Eigen::Matrix3d& camera_R_reference);
+  const Eigen::Matrix3d& yawReference() const { return yaw_reference_; }
   // Names of the poses this tracker can give (tags, then bundles).
   std::vector<std::string> names() const;
   // Running counts since construction: unknown ids by id, and frames processed.
@@ -123,6 +136,7 @@ class TagTracker {
   std::map<int, double> size_of_id_;  // every configured id: its size
   std::map<int, std::uint64_t> unknown_counts_;
   std::uint64_t unknown_total_ = 0, frames_ = 0;
+  Eigen::Matrix3d yaw_reference_ = cameraFacingReference();
 };
 
 // Image encodings (sensor_msgs names) the tracker accepts (not depth's 16UC1 / 32FC1).
