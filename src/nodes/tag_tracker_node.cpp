@@ -16,8 +16,9 @@
 //             ~diagnostics_window (10 s: refusals within it make the status WARN),
 //             ~yaw_reference_frame ("": the state's yaw is relative to the camera-facing
 //             orientation; a frame such as "world": relative to that frame's axes, from
-//             tf reference -> the image's frame, for a camera at a slant, docs/vision.md;
-//             until that tf is known each image is dropped and counted).
+//             the static tf reference -> the image's frame (/tf_static: a camera's
+//             mounting), for a camera at a slant, docs/vision.md; until that tf is
+//             known each image is dropped and counted).
 //             A parameter of the wrong type stops the node at start with its name.
 // Every image is checked whole (vision::checkImage: encoding, size limits,
 // step, data size, the CameraInfo's size) before any byte of it is read;
@@ -31,7 +32,7 @@
 #include <sensor_msgs/image_encodings.h>
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_broadcaster.h>
-#include <tf2_ros/transform_listener.h>
+#include <tf2_msgs/TFMessage.h>
 
 #include <algorithm>
 #include <chrono>
@@ -64,8 +65,14 @@ class TagTrackerNode {
     tf_prefix_ = param<std::string>(pnh, "tf_prefix", "", "a string");
     yaw_reference_frame_ = param<std::string>(pnh, "yaw_reference_frame", "", "a string");
     if (!yaw_reference_frame_.empty()) {
+      // the camera's mounting from /tf_static only (latched; a moved camera re-sends it): a
+      // listener on /tf as well would take in this node's own object frames, whose
+      // lockstep stamps restart with a simulated episode, and warn on every one
       tf_buffer_ = std::make_unique<tf2_ros::Buffer>();
-      tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_);
+      tf_static_sub_ = nh.subscribe<tf2_msgs::TFMessage>(
+          "/tf_static", 10, boost::function<void(const tf2_msgs::TFMessage::ConstPtr&)>([this](const auto& m) {
+            for (const auto& t : m->transforms) tf_buffer_->setTransform(t, "tf_static", true);
+          }));
     }
     for (const auto& name : tracker_.names()) {
       Outputs& o = outputs_[name];
@@ -311,7 +318,7 @@ class TagTrackerNode {
   vision::TagTracker tracker_;
   std::string camera_frame_, tf_prefix_, yaw_reference_frame_;
   std::unique_ptr<tf2_ros::Buffer> tf_buffer_;  // only with ~yaw_reference_frame
-  std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
+  ros::Subscriber tf_static_sub_;
   bool publish_tf_ = true;
   std::map<std::string, Outputs> outputs_;
   image_transport::Publisher debug_pub_;
