@@ -10,6 +10,8 @@
            (no resets: call ~rotate by hand)
        roslaunch modex real_inhand.launch emulated:=false device:=/dev/ttyUSB0 image:=/camera/color/image_raw camera_info:=/camera/color/camera_info
            the real hand and a RealSense (rehearse:=false: a person puts the object back)
+     camera_pose:=tilted renders from config/cameras/tilted.yaml (45 deg, the cube's side tags in
+     view) and gives the tracker the world's axes as its yaw reference (yaw_reference_frame).
      Budgets (simulated hand time): explore_seconds (1200: the paper's 20 minutes),
      online_seconds (1800: its 30 minutes), eval_targets (10). run_dir keeps the run; it
      resumes where it stopped. -->
