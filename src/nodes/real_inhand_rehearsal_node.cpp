@@ -209,15 +209,21 @@ class Rehearsal {
       throw Error(!called ? "the planner's rotate service failed (data so far kept in " + run_dir_ + ")"
                           : "the rotation stopped: " + rot.response.message + " (data so far kept in " + run_dir_ + ")");
     }
-    // every published transition, before they are written
-    const ros::WallTime give_up = ros::WallTime::now() + ros::WallDuration(5.0);
+    // every published transition, before they are written (a loaded machine can take a
+    // while to deliver a rollout's 100: 5 s once fell short beside a build)
+    const ros::WallTime give_up = ros::WallTime::now() + ros::WallDuration(30.0);
     for (;;) {
       {
         std::lock_guard<std::mutex> lock(mutex_);
         if (static_cast<int>(pairs_.size()) >= rot.response.transitions &&
             static_cast<int>(hand_pairs_.size()) >= rot.response.hand_transitions) break;
+        if (ros::WallTime::now() > give_up) {
+          throw Error("the rotation's transitions did not all arrive within 30 s: " + std::to_string(pairs_.size()) +
+                      " of " + std::to_string(rot.response.transitions) + " object pairs, " +
+                      std::to_string(hand_pairs_.size()) + " of " + std::to_string(rot.response.hand_transitions) +
+                      " hand transitions");
+        }
       }
-      if (ros::WallTime::now() > give_up) throw Error("the rotation's transitions did not all arrive within 5 s");
       ros::WallDuration(0.01).sleep();
     }
     ros::WallDuration(0.2).sleep();
