@@ -39,6 +39,9 @@
   <!-- true: CEM keeps its last plan, shifted (the default: mean 0, variance 1 every step, as the
        authors' in-hand CEM; docs/real_inhand.md compares the two) -->
   <arg name="warm_start" default="false"/>
+  <!-- the exploration's random joint targets (~rotate_explore): uniform, new every step (the authors');
+       hold, each draw kept 2-6 steps (longer strokes that turn the object); walk, a random walk -->
+  <arg name="explore_mode" default="uniform"/>
   <arg name="threads" default="1"/>
   <arg name="seed" default="0"/>
   <arg name="noise_sigma" default="0"/>
@@ -103,6 +106,7 @@
     <param name="rotate_object" value="$(arg object)"/>
     <param name="rotate_samples" value="$(arg samples)"/>
     <param name="rotate_warm_start" value="$(arg warm_start)"/>
+    <param name="rotate_explore" value="$(arg explore_mode)"/>
     <param name="rotate_threads" value="$(arg threads)"/>
     <param name="rotate_model" value="$(arg rotate_model)"/>
   </node>

@@ -9,6 +9,7 @@
 #   bash scripts/real_inhand_rehearsal.sh [cube|orange|cylinder ...]   (default: all three)
 # Budgets: EXPLORE_SECONDS (1200), ONLINE_SECONDS (1800), EVAL_TARGETS (10); WARM_START=true
 # plans each step from the last plan shifted (default false: the authors' CEM from mean 0);
+# EXPLORE_MODE=hold keeps each random draw of the exploration 2-6 steps (default uniform: new every step);
 # CAMERA_POSE=tilted renders from config/cameras/tilted.yaml (default: straight above);
 # RUN_SUFFIX=_x keeps the run in real_inhand_runs/<object>_x and its rows in
 # docs/results/real_inhand_<object>_x.csv (default: the main runs and real_inhand.csv).
@@ -27,7 +28,7 @@ for object in "${objects[@]}"; do
     run_dir:="$PWD/docs/results/real_inhand_runs/$object$suffix" csv:="$csv" camera_pose:="${CAMERA_POSE:-}" \
     explore_seconds:="${EXPLORE_SECONDS:-1200}" online_seconds:="${ONLINE_SECONDS:-1800}" \
     eval_targets:="${EVAL_TARGETS:-10}" rollout_steps:=100 iteration_rollouts:=20 object_epochs:=20 \
-    warm_start:="${WARM_START:-false}"
+    warm_start:="${WARM_START:-false}" explore_mode:="${EXPLORE_MODE:-uniform}"
   echo "== $object: $(( ($(date +%s) - start) / 60 )) min of wall time"
   [[ " ${tables[*]} " == *" $csv "* ]] || tables+=("$csv")
 done

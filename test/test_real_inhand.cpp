@@ -169,6 +169,45 @@ TEST_F(RotateThroughRos, BadRequestsAndAMissingModelAreRefusedAndNothingMoves) {
   EXPECT_TRUE(seen.hand_pairs.empty());
 }
 
+// The exploration modes (~rotate_explore, real_inhand.launch explore_mode:=): uniform draws
+// new joint targets every step, hold keeps each draw 2-6 steps, walk moves them by at most a
+// quarter of the episode's scale a step; all stay in [-1, 1].
+TEST_F(RotateThroughRos, ExplorationModesShapeTheRandomJointTargets) {
+  const auto actions = [](const char* mode, std::uint64_t seed) {
+    ros::param::set("/planner/rotate_explore", std::string(mode));
+    reset(seed);
+    clear();
+    const auto r = rotate(0, 30, true, seed);
+    EXPECT_TRUE(r.success) << mode << ": " << r.message;
+    EXPECT_TRUE(waitFor([&] { return seen.hand_pairs.size() == 30u; }, 10.0)) << mode;
+    std::lock_guard<std::mutex> l(seen.m);
+    std::vector<std::vector<float>> out;
+    for (const auto& m : seen.hand_pairs) {
+      for (float a : m.action) EXPECT_LE(std::abs(a), 1.0f) << mode;
+      out.push_back(m.action);
+    }
+    return out;
+  };
+  const auto uniform = actions("uniform", 11);
+  for (std::size_t t = 1; t < uniform.size(); ++t) EXPECT_NE(uniform[t], uniform[t - 1]) << "uniform, step " << t;
+  const auto hold = actions("hold", 12);
+  std::vector<int> runs{1};
+  for (std::size_t t = 1; t < hold.size(); ++t) {
+    if (hold[t] == hold[t - 1]) ++runs.back(); else runs.push_back(1);
+  }
+  ASSERT_GE(runs.size(), 5u) << "30 steps of draws held 2-6 steps each";
+  for (std::size_t k = 0; k + 1 < runs.size(); ++k) {  // the last run may be cut by the episode's end
+    EXPECT_GE(runs[k], 2) << "hold, draw " << k;
+    EXPECT_LE(runs[k], 6) << "hold, draw " << k;
+  }
+  const auto walk = actions("walk", 13);
+  for (std::size_t t = 1; t < walk.size(); ++t) {
+    EXPECT_NE(walk[t], walk[t - 1]) << "walk, step " << t;
+    for (std::size_t j = 0; j < walk[t].size(); ++j) EXPECT_LE(std::abs(walk[t][j] - walk[t - 1][j]), 0.25f + 1e-6f);
+  }
+  ros::param::del("/planner/rotate_explore");
+}
+
 // Exploration publishes every executed step's joints and the pairs seen at both ends;
 // trainer_node learns the hand model and the object model from their bags; then MPC
 // runs on them, and a tag lost in the middle makes it hold: no command, no transition.

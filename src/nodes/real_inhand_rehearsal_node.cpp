@@ -88,6 +88,7 @@ class Rehearsal {
     for (auto* c : {&reset_, &rotate_, &train_}) {
       if (!c->waitForExistence(ros::Duration(60))) throw Error("service " + c->getService() + " is not up after 60 s");
     }
+    waitForTransitionPublishers();
     explore();
     const std::string hand_model = (fs::path(run_dir_) / "hand_model.modex").string();
     if (!fs::exists(hand_model)) {
@@ -177,9 +178,44 @@ class Rehearsal {
     return t;
   }
 
-  // One episode: reset, ~rotate, its transitions into bags named `name`; returns the response.
+  // Some of a rotation's published transitions never reached this node.
+  struct TransitionsLost : Error {
+    using Error::Error;
+  };
+
+  // A message published before a subscriber's link to planner_node is up is lost (seen on a
+  // machine loaded by two other jobs: the first episode got 48 of its 50 transitions), so the
+  // first episode waits for both links. The link counts before its handshake ends, so an
+  // episode that still comes up short is run again once from the same reset: the run keeps
+  // every transition of every episode it saves.
+  void waitForTransitionPublishers() {
+    const ros::WallTime give_up = ros::WallTime::now() + ros::WallDuration(scene_wait_);
+    for (const ros::Subscriber* s : {&pairs_sub_, &hand_sub_}) {
+      while (s->getNumPublishers() == 0) {
+        if (!ros::ok()) throw Error("shutting down");
+        if (ros::WallTime::now() > give_up) {
+          throw Error("nothing publishes " + s->getTopic() + " within " + std::to_string(static_cast<int>(scene_wait_)) +
+                      " s (~scene_wait): is planner_node running?");
+        }
+        ros::WallDuration(0.01).sleep();
+      }
+    }
+    ros::WallDuration(0.5).sleep();  // the handshakes of the links just made
+  }
+
   modex::Rotate::Response episode(std::uint64_t seed, bool random, int steps, double rotation, const std::string& name,
                                   Eigen::Isometry3d* before = nullptr, Eigen::Isometry3d* after = nullptr) {
+    try {
+      return episodeOnce(seed, random, steps, rotation, name, before, after);
+    } catch (const TransitionsLost& e) {
+      ROS_WARN("rehearsal: %s; running the episode again from the same reset", e.what());
+      return episodeOnce(seed, random, steps, rotation, name, before, after);
+    }
+  }
+
+  // One episode: reset, ~rotate, its transitions into bags named `name`; returns the response.
+  modex::Rotate::Response episodeOnce(std::uint64_t seed, bool random, int steps, double rotation,
+                                      const std::string& name, Eigen::Isometry3d* before, Eigen::Isometry3d* after) {
     modex::ResetHand reset;
     reset.request.seed = seed;
     if (!reset_.call(reset) || !reset.response.success) {
@@ -218,7 +254,7 @@ class Rehearsal {
         if (static_cast<int>(pairs_.size()) >= rot.response.transitions &&
             static_cast<int>(hand_pairs_.size()) >= rot.response.hand_transitions) break;
         if (ros::WallTime::now() > give_up) {
-          throw Error("the rotation's transitions did not all arrive within 30 s: " + std::to_string(pairs_.size()) +
+          throw TransitionsLost("the rotation's transitions did not all arrive within 30 s: " + std::to_string(pairs_.size()) +
                       " of " + std::to_string(rot.response.transitions) + " object pairs, " +
                       std::to_string(hand_pairs_.size()) + " of " + std::to_string(rot.response.hand_transitions) +
                       " hand transitions");
