@@ -507,7 +507,11 @@ TEST(TrainInHand, BadInputIsRefusedNamingItBeforeAnyTraining) {
       {" --data /nonexistent/d --episodes 1 --horizon 0", "horizon must be in [1, 1000]"},
       {" --data /nonexistent/d --threads 0", "--threads"},
       {" --data /nonexistent/d --episodes 1 --protocol mine", "--protocol must be paper or authors, not 'mine'"},
+      {" --data /nonexistent/d --bags /nonexistent/a.bag", "--data or --bags, not both"},
+      {" --bags /nonexistent/a.bag", "/nonexistent/a.bag"},
+      {" --bags /tmp/modex_no_rotation_bags", "a folder without rotation bags"},
   };
+  std::filesystem::create_directories("/tmp/modex_no_rotation_bags");  // a rehearsal run folder without its bags
   for (const auto& [args, expect] : cases) {
     const std::string out = run(cli + args, &status);
     EXPECT_NE(status, 0) << args;

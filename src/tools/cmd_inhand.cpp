@@ -8,6 +8,7 @@
 // and of --out (committed): inhand_cells/<run>.csv per run, inhand.csv merged.
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -19,6 +20,7 @@
 #include "study_cells.h"
 #include "modex/core/threads.h"
 #include "modex/plan/inhand_study.h"
+#include "modex/ros/transition_bag.h"
 #include "modex/rl/inhand_task.h"
 #include "modex/rl/sac_run.h"
 
@@ -468,16 +470,41 @@ int runInHandEpisodes(std::shared_ptr<learn::LearnedInHandModel> model, const pl
   return 0;
 }
 
+// --bags: files as given; a folder stands for a rehearsal run's rotation bags, the ones its
+// object model trains on (explore_NNNN.bag and online_*.bag; not the joint-only explore_hand_*).
+static std::vector<std::string> rotationBags(const std::vector<std::string>& given) {
+  std::vector<std::string> out;
+  for (const std::string& g : given) {
+    if (!fs::is_directory(g)) {
+      out.push_back(g);
+      continue;
+    }
+    std::vector<std::string> run;
+    for (const auto& e : fs::directory_iterator(g)) {
+      const std::string n = e.path().filename().string();
+      if (e.path().extension() == ".bag" && (n.rfind("explore_0", 0) == 0 || n.rfind("online_", 0) == 0)) {
+        run.push_back(e.path().string());
+      }
+    }
+    if (run.empty()) throw Error("--bags " + g + ": a folder without rotation bags (explore_NNNN.bag, online_NNNN.bag)");
+    std::sort(run.begin(), run.end());
+    out.insert(out.end(), run.begin(), run.end());
+  }
+  return out;
+}
+
 // `modex train inhand`: an in-hand model trained offline on recorded in-hand transitions
 // (a study run's data.transitions), with its held-out errors beside those of "nothing
 // moves" (next = current), one step and open loop over the planner's 7 steps.
 int trainInHand(const Args& args) {
-  const std::string data_path = args.get("data", "");
-  if (data_path.empty() && args.get("model", "").empty()) {
-    throw Error("train inhand: --data FILE (in-hand transitions, e.g. a run's data.transitions), or --model F --episodes N");
+  const std::string data_path = args.get("data", ""), bags = args.get("bags", "");
+  if (data_path.empty() && bags.empty() && args.get("model", "").empty()) {
+    throw Error("train inhand: --data FILE (in-hand transitions, e.g. a run's data.transitions), --bags a.bag,b.bag "
+                "(the XHAND rehearsal's rotation bags), or --model F --episodes N");
   }
+  if (!data_path.empty() && !bags.empty()) throw Error("train inhand: --data or --bags, not both");
   const learn::InHandMethod method = learn::parseInHandMethod(args.get("method", "ours"));
-  const std::string task = args.get("task", "reorient8");
+  std::string task = args.get("task", "reorient8");
   const std::uint64_t seed = static_cast<std::uint64_t>(args.number("seed", 0));
   learn::InHandTrainConfig tc = learn::defaultInHandTrainConfig(method);
   tc.seed = seed;
@@ -504,14 +531,24 @@ int trainInHand(const Args& args) {
     if (model->info.task != task) throw Error("train inhand --model: " + given + " is a model of " + model->info.task + ", not of --task " + task);
     return runInHandEpisodes(model, pc, protocol, task, seed, tc.threads, episodes);
   }
-  const TransitionSet data = plan::loadTransitions(data_path);
+  // the XHAND rotation's bags as trainer_node reads them (their task rotate_<object>, 10 Hz)
+  const TransitionSet data =
+      !bags.empty() ? ros_bridge::readTransitionBags(rotationBags(splitList(bags))) : plan::loadTransitions(data_path);
+  learn::checkInHandData(data, !bags.empty() ? "--bags" : data_path);
+  const bool xhand = data.hand == "xhand";
+  if (xhand) {
+    task = args.get("task", "rotate");
+    if (task.rfind("rotate", 0) != 0) throw Error("train inhand: --task " + task + " does not fit XHAND rotation data (rotate_<object>)");
+    if (episodes > 0) throw Error("train inhand: --episodes runs the MyoHand's tasks; the XHAND's rotation runs through ROS (docs/real_inhand.md)");
+  }
   std::unique_ptr<learn::InternalModel> hand;
   if (learn::isFactorized(method)) {
     const std::string hp = args.get("hand-model", "");
     if (hp.empty()) throw Error("train inhand: method '" + learn::inhandMethodName(method) + "' needs --hand-model");
     hand = std::make_unique<learn::InternalModel>(learn::loadModel(hp));
   }
-  learn::InHandLearner learner(method, task, learn::defaultInHandHidden(method, task), hand.get(), tc);
+  learn::InHandLearner learner(method, task, learn::defaultInHandHidden(method, task), hand.get(), tc, xhand ? 50 : 5,
+                               data.hand);
   std::printf("train inhand: %s (%s%s, object weight %g), %zu transitions, %d epochs\n",
               learn::inhandMethodName(method).c_str(), tc.residual ? "residual" : "absolute",
               tc.velocity_input ? ", velocity input" : "", tc.object_weight, data.size(), tc.epochs);
@@ -520,10 +557,17 @@ int trainInHand(const Args& args) {
     std::fflush(stdout);
     return true;
   });
-  std::printf("held out: object position %.2f mm (nothing moves: %.2f), axis %.4f (nothing moves: %.4f); "
-              "7 steps open loop: axis %.4f (nothing moves: %.4f); validation loss %.4f; %.0f s\n",
-              1000 * r.validation_object_mae_m, 1000 * r.static_object_mae_m, r.validation_axis_mae, r.static_axis_mae,
-              r.validation_axis_mae_h7, r.static_axis_mae_h7, r.validation_loss, r.seconds);
+  if (xhand) {  // the object's position is (u, v) in the image, its orientation the yaw's (cos, sin)
+    std::printf("held out: object u, v %.4f of the image (nothing moves: %.4f), yaw (cos, sin) %.4f (nothing moves: "
+                "%.4f); 7 steps open loop: yaw %.4f (nothing moves: %.4f); validation loss %.4f; %.0f s\n",
+                r.validation_object_mae_m, r.static_object_mae_m, r.validation_axis_mae, r.static_axis_mae,
+                r.validation_axis_mae_h7, r.static_axis_mae_h7, r.validation_loss, r.seconds);
+  } else {
+    std::printf("held out: object position %.2f mm (nothing moves: %.2f), axis %.4f (nothing moves: %.4f); "
+                "7 steps open loop: axis %.4f (nothing moves: %.4f); validation loss %.4f; %.0f s\n",
+                1000 * r.validation_object_mae_m, 1000 * r.static_object_mae_m, r.validation_axis_mae, r.static_axis_mae,
+                r.validation_axis_mae_h7, r.static_axis_mae_h7, r.validation_loss, r.seconds);
+  }
   const std::string out = args.get("out", "");
   if (!out.empty()) {
     learner.saveModel(out);

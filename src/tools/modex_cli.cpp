@@ -54,7 +54,7 @@ const char* kUsage =
     "        [--lr 1e-4] [--batch 64] [--horizon S] [--discount 0.95] [--validation 0.1] [--patience 10]\n"
     "        [--seed K] [--threads all cores] [--checkpoint path] [--resume false] [--recover true]\n"
     "                                train a forward or inverse model; resumes from its checkpoint\n"
-    "  train inhand --data run/data.transitions [--method ours|ours_end2end|pddm|pddm_msl] [--hand-model H]\n"
+    "  train inhand --data run/data.transitions | --bags a.bag,b.bag (XHAND rotation) [--method ours|ours_end2end|pddm|pddm_msl] [--hand-model H]\n"
     "        [--task reorient8] [--epochs 30] [--lr 1e-4] [--residual true] [--velocity false] [--object-weight 1] [--seed 0] [--threads 1] [--out F]\n"
     "        [--episodes N --samples 1000 --horizon 7 --iterations 3 --warm-start false --protocol paper|authors]\n"
     "        [--model F: no training, only the episodes with that model]\n"
