@@ -167,6 +167,17 @@ def inhand(out):
                 label = "%s, first runs (CEM best-of)" % method
                 ax.plot(t, y, ls=":", lw=1, marker=".", ms=2, label=label)
                 ax2.plot(t, d, ls=":", lw=1, marker=".", ms=2, label=label)
+        # the runs under the authors' protocol (--authors true, docs/inhand.md), dashed
+        authors_path = os.path.join(out, "inhand_authors", "inhand.csv")
+        authors = rows(authors_path) if os.path.exists(authors_path) else []
+        for method in ["ours", "ours_end2end", "pddm", "pddm_msl"]:
+            sel = sorted((int(x["transitions"]), float(x[metric]), float(x["drop_rate"])) for x in authors
+                         if x["task"] == task and x["method"] == method and int(x["transitions"]) > 0)
+            if sel:
+                t, y, d = zip(*sel)
+                label = "%s, the authors' protocol (seed 0)" % method
+                ax.plot(t, y, ls="--", marker="s", ms=3, label=label)
+                ax2.plot(t, d, ls="--", marker="s", ms=3, label=label)
         # SIM+CEM learns nothing (transitions 0): a level line, the planner with a perfect model;
         # inhand.csv's run executed the CEM's best sample, inhand_simcem_mean/ its final mean
         # (the learned runs' choice)
