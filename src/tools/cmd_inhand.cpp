@@ -536,10 +536,13 @@ int trainInHand(const Args& args) {
       !bags.empty() ? ros_bridge::readTransitionBags(rotationBags(splitList(bags))) : plan::loadTransitions(data_path);
   learn::checkInHandData(data, !bags.empty() ? "--bags" : data_path);
   const bool xhand = data.hand == "xhand";
-  if (xhand) {
-    task = args.get("task", "rotate");
-    if (task.rfind("rotate", 0) != 0) throw Error("train inhand: --task " + task + " does not fit XHAND rotation data (rotate_<object>)");
-    if (episodes > 0) throw Error("train inhand: --episodes runs the MyoHand's tasks; the XHAND's rotation runs through ROS (docs/real_inhand.md)");
+  if (xhand) task = args.get("task", "rotate");
+  if (xhand != (task.rfind("rotate", 0) == 0)) {  // as trainer_node checks it
+    throw Error("train inhand: --task " + task + " does not fit " + data.hand +
+                " in-hand data (the XHAND's task is rotate_<object>, the MyoHand's target2, reorient8, reorient100)");
+  }
+  if (xhand && episodes > 0) {
+    throw Error("train inhand: --episodes runs the MyoHand's tasks; the XHAND's rotation runs through ROS (docs/real_inhand.md)");
   }
   std::unique_ptr<learn::InternalModel> hand;
   if (learn::isFactorized(method)) {
