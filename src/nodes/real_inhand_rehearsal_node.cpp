@@ -39,6 +39,7 @@
 #include "modex/Transition.h"
 #include "modex/core/error.h"
 #include "modex/core/rotation_task.h"
+#include "modex/ros/rehearsal_run.h"
 #include "modex/ros/transition_bag.h"
 
 namespace fs = std::filesystem;
@@ -94,7 +95,7 @@ class Rehearsal {
     if (!fs::exists(hand_model)) {
       modex::TrainModel t;
       t.request.kind = "forward";
-      t.request.bags = bags("explore_hand_");
+      t.request.bags = ros_bridge::runBags(run_dir_, "explore_hand_");
       t.request.output = hand_model;
       t.request.epochs = hand_epochs_;
       callTrain(t, "the hand model");
@@ -107,8 +108,7 @@ class Rehearsal {
         t.request.method = method_;
         t.request.hand_model = hand_model;
         t.request.task = "rotate_" + object_;
-        t.request.bags = bags("explore_0");
-        for (const auto& b : bags("online_")) t.request.bags.push_back(b);
+        t.request.bags = ros_bridge::objectModelBags(run_dir_);
         t.request.output = object_model;
         t.request.epochs = object_epochs_;
         callTrain(t, "the object model");
@@ -247,14 +247,16 @@ class Rehearsal {
     }
     // every published transition, before they are written (a loaded machine can take a
     // while to deliver a rollout's 100: 5 s once fell short beside a build)
-    const ros::WallTime give_up = ros::WallTime::now() + ros::WallDuration(30.0);
+    constexpr double kDeliverySeconds = 30.0;
+    const ros::WallTime give_up = ros::WallTime::now() + ros::WallDuration(kDeliverySeconds);
     for (;;) {
       {
         std::lock_guard<std::mutex> lock(mutex_);
         if (static_cast<int>(pairs_.size()) >= rot.response.transitions &&
             static_cast<int>(hand_pairs_.size()) >= rot.response.hand_transitions) break;
         if (ros::WallTime::now() > give_up) {
-          throw TransitionsLost("the rotation's transitions did not all arrive within 30 s: " + std::to_string(pairs_.size()) +
+          throw TransitionsLost("the rotation's transitions did not all arrive within " +
+                              std::to_string(static_cast<int>(kDeliverySeconds)) + " s: " + std::to_string(pairs_.size()) +
                       " of " + std::to_string(rot.response.transitions) + " object pairs, " +
                       std::to_string(hand_pairs_.size()) + " of " + std::to_string(rot.response.hand_transitions) +
                       " hand transitions");
@@ -305,16 +307,6 @@ class Rehearsal {
     const fs::path path = fs::path(run_dir_) / file, tmp = path.string() + ".tmp";
     ros_bridge::writeTransitionBag(tmp.string(), d);
     fs::rename(tmp, path);  // a killed run never leaves half a bag under the real name
-  }
-
-  std::vector<std::string> bags(const std::string& prefix) const {
-    std::vector<std::string> out;
-    for (const auto& e : fs::directory_iterator(run_dir_)) {
-      const std::string n = e.path().filename().string();
-      if (n.rfind(prefix, 0) == 0 && e.path().extension() == ".bag") out.push_back(e.path().string());
-    }
-    std::sort(out.begin(), out.end());
-    return out;
   }
 
   void explore() {

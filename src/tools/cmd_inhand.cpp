@@ -8,7 +8,6 @@
 // and of --out (committed): inhand_cells/<run>.csv per run, inhand.csv merged.
 #include <unistd.h>
 
-#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -20,6 +19,7 @@
 #include "study_cells.h"
 #include "modex/core/threads.h"
 #include "modex/plan/inhand_study.h"
+#include "modex/ros/rehearsal_run.h"
 #include "modex/ros/transition_bag.h"
 #include "modex/rl/inhand_task.h"
 #include "modex/rl/sac_run.h"
@@ -471,7 +471,7 @@ int runInHandEpisodes(std::shared_ptr<learn::LearnedInHandModel> model, const pl
 }
 
 // --bags: files as given; a folder stands for a rehearsal run's rotation bags, the ones its
-// object model trains on (explore_NNNN.bag and online_*.bag; not the joint-only explore_hand_*).
+// object model trains on (ros_bridge::objectModelBags).
 static std::vector<std::string> rotationBags(const std::vector<std::string>& given) {
   std::vector<std::string> out;
   for (const std::string& g : given) {
@@ -479,15 +479,8 @@ static std::vector<std::string> rotationBags(const std::vector<std::string>& giv
       out.push_back(g);
       continue;
     }
-    std::vector<std::string> run;
-    for (const auto& e : fs::directory_iterator(g)) {
-      const std::string n = e.path().filename().string();
-      if (e.path().extension() == ".bag" && (n.rfind("explore_0", 0) == 0 || n.rfind("online_", 0) == 0)) {
-        run.push_back(e.path().string());
-      }
-    }
+    const std::vector<std::string> run = ros_bridge::objectModelBags(g);
     if (run.empty()) throw Error("--bags " + g + ": a folder without rotation bags (explore_NNNN.bag, online_NNNN.bag)");
-    std::sort(run.begin(), run.end());
     out.insert(out.end(), run.begin(), run.end());
   }
   return out;
