@@ -57,6 +57,8 @@ target_sources(modex_core PRIVATE src/core/inhand_sim.cpp)
 target_sources(modex_core PRIVATE src/core/object_scene.cpp)
 # where an in-hand state's parts lie per hand, and the XHAND's rotation task (issue 15)
 target_sources(modex_core PRIVATE src/core/inhand_layout.cpp src/core/rotation_task.cpp)
+# the rotation explored from the ground truth in richer object states (modex eval rotate-predict)
+target_sources(modex_core PRIVATE src/core/rotation_data.cpp)
 # the one limit on thread counts (issue 18's bad input)
 target_sources(modex_core PRIVATE src/core/threads.cpp)
 

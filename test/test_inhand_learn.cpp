@@ -769,3 +769,29 @@ TEST(InHandLearn, TheObjectWeightWeighsTheObjectsDimensionsInTheLoss) {
     EXPECT_NE(std::string(e.what()).find("[1, " + std::to_string(maxThreadCount()) + "]"), std::string::npos) << e.what();
   }
 }
+
+// `modex eval rotate-predict`: the XHAND scene explored from the ground truth in a richer
+// object state, a model trained on it and its turn errors printed beside "nothing moves";
+// a factorized method on a state its hand model was not made for is refused, naming why.
+TEST(InHandLearn, RotatePredictTrainsOnARicherObjectStateAndRefusesOursOnIt) {
+  const fs::path dir = fs::temp_directory_path() / ("modex_rotate_predict_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  auto run = [&](const std::string& options) {
+    const fs::path out = dir / "out.txt";
+    const int rc = std::system((std::string(MODEX_CLI) + " eval rotate-predict " + options + " > " + out.string() +
+                                " 2>&1").c_str());
+    std::ifstream in(out);
+    return std::make_pair(rc, std::string((std::istreambuf_iterator<char>(in)), {}));
+  };
+  const auto [rc, text] = run("--object cube --state tilt --episodes 6 --test-episodes 3 --steps 20 --epochs 1");
+  EXPECT_EQ(rc, 0) << text;
+  EXPECT_NE(text.find("state tilt (18 values"), std::string::npos) << text;
+  EXPECT_NE(text.find("7 steps open loop"), std::string::npos) << text;
+  const auto [ours_rc, ours_text] = run("--state full --method ours --hand-model none.modex");
+  EXPECT_NE(ours_rc, 0);
+  EXPECT_NE(ours_text.find("paper's state only"), std::string::npos) << ours_text;
+  const auto [bad_rc, bad_text] = run("--state pose");
+  EXPECT_NE(bad_rc, 0);
+  EXPECT_NE(bad_text.find("paper, tilt, full"), std::string::npos) << bad_text;
+  fs::remove_all(dir);
+}

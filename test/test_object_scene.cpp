@@ -12,7 +12,9 @@
 #include <random>
 
 #include "modex/core/error.h"
+#include "modex/core/inhand_layout.h"
 #include "modex/core/object_scene.h"
+#include "modex/core/rotation_data.h"
 #include "modex/core/rotation_task.h"
 #include "modex/render/scene_camera.h"
 #include "modex/vision/tracker.h"
@@ -500,4 +502,99 @@ TEST(SceneCamera, FromATiltedCameraTheYawAgainstTheWorldsAxesIsTheTurnAboutTheCu
   EXPECT_GT(worst_facing, 2 * worst_world);
   EXPECT_THROW(world.setYawReference(2 * Eigen::Matrix3d::Identity()), Error);
   EXPECT_THROW(world.setYawReference(Eigen::Vector3d(1, 1, -1).asDiagonal()), Error);  // a reflection
+}
+
+// The ground-truth exploration behind `modex eval rotate-predict`: each object state
+// records the same episodes (the paper's four values first), consecutive within an
+// episode, measured from the episode's start, and an episode ends only at its length
+// or when the object left the hand or tipped over.
+TEST(RotationData, EveryObjectStateRecordsTheSameExplorationFromTheEpisodesStart) {
+  ObjectScene scene("cube");
+  RotationExploration e;
+  e.episodes = 16;
+  e.steps = 50;
+  e.seed = 3;
+  const TransitionSet paper = exploreObjectScene(scene, RotationObjectState::kPaper, e);
+  const TransitionSet tilt = exploreObjectScene(scene, RotationObjectState::kTilt, e);
+  const TransitionSet full = exploreObjectScene(scene, RotationObjectState::kFull, e);
+  EXPECT_EQ(paper.hand, "xhand");
+  EXPECT_EQ(tilt.hand, "xhand_tilt");
+  EXPECT_EQ(full.hand, "xhand_full");
+  EXPECT_EQ(paper.state_dim, 16);
+  EXPECT_EQ(tilt.state_dim, 18);
+  EXPECT_EQ(full.state_dim, 37);
+  for (const TransitionSet* d : {&paper, &tilt, &full}) {
+    EXPECT_EQ(d->state_dim, inhandLayout(d->hand).stateDim());
+    EXPECT_EQ(d->action_dim, 12);
+    ASSERT_EQ(d->size(), paper.size());
+    d->validate(d->hand);
+  }
+  ASSERT_GT(paper.size(), 100u);
+  int short_episodes = 0;
+  double largest_turn = 0;
+  for (size_t i = 0; i < full.size(); ++i) {
+    const int sd = full.state_dim;
+    const float* s = &full.states[i * sd];
+    const float* next = &full.next_states[i * sd];
+    for (int k = 0; k < 16; ++k) {  // the richer states begin with the paper's, same values
+      ASSERT_EQ(paper.states[i * 16 + k], s[k]) << "row " << i << " value " << k;
+      ASSERT_EQ(tilt.states[i * 18 + k], s[k]) << "row " << i << " value " << k;
+    }
+    ASSERT_EQ(tilt.states[i * 18 + 16], s[16]);
+    ASSERT_EQ(tilt.states[i * 18 + 17], s[17]);
+    EXPECT_NEAR(std::hypot(s[14], s[15]), 1.0, 1e-5);          // cos, sin of the yaw
+    EXPECT_LE(std::hypot(s[16], s[17]), 1.0 + 1e-5);           // the z axis' world x, y
+    for (int k = 0; k < 12; ++k) EXPECT_LE(std::abs(full.actions[i * 12 + k]), 1.0f);
+    if (full.steps[i] == 0) {  // measured from the start: in the middle of the image, yaw 0
+      EXPECT_FLOAT_EQ(s[12], 0.5f);
+      EXPECT_FLOAT_EQ(s[13], 0.5f);
+      EXPECT_FLOAT_EQ(s[14], 1.0f);
+      EXPECT_NEAR(s[15], 0.0f, 1e-6);
+    }
+    largest_turn = std::max(largest_turn, std::abs(std::atan2(double{next[15]}, double{next[14]})));
+    const bool last = i + 1 == full.size() || full.episodes[i + 1] != full.episodes[i];
+    if (!last) {  // consecutive: this step's next state is the next row's state
+      ASSERT_EQ(full.episodes[i + 1], full.episodes[i]);
+      ASSERT_EQ(full.steps[i + 1], full.steps[i] + 1);
+      for (int k = 0; k < sd; ++k) ASSERT_EQ(full.states[(i + 1) * sd + k], next[k]) << "row " << i;
+    } else if (full.steps[i] + 1 < e.steps) {  // ended early: out of the hand or tipped over
+      ++short_episodes;
+      const size_t first = i - static_cast<size_t>(full.steps[i]);
+      const float* s0 = &full.states[first * sd];
+      const Eigen::Vector3d shift((next[12] - 0.5) / 2.40, (next[13] - 0.5) / 3.20, next[18]);
+      auto axis = [](const float* x) {
+        return Eigen::Vector3d(x[16], x[17], std::sqrt(std::max(0.0, 1.0 - x[16] * x[16] - x[17] * x[17])));
+      };
+      const double tip = std::acos(std::clamp(axis(next).dot(axis(s0)), -1.0, 1.0));
+      EXPECT_TRUE(shift.norm() > 0.039 || tip > 59 * M_PI / 180 || axis(next).z() < 0.05)
+          << "episode " << full.episodes[i] << " ended after " << full.steps[i] + 1 << " steps, shift "
+          << shift.norm() << " m, tip " << tip * 180 / M_PI << " deg";
+    }
+  }
+  EXPECT_GT(largest_turn, 2 * M_PI / 180) << "the exploration never turned the cube";
+  std::printf("%zu pairs in %d episodes, %d ended early, largest turn %.1f deg\n", full.size(), e.episodes,
+              short_episodes, largest_turn * 180 / M_PI);
+  // the same seed, the same data
+  const TransitionSet again = exploreObjectScene(scene, RotationObjectState::kPaper, e);
+  EXPECT_EQ(again.states, paper.states);
+  EXPECT_EQ(again.actions, paper.actions);
+}
+
+TEST(RotationData, UnknownObjectStatesAndEmptyExplorationsAreRefused) {
+  try {
+    parseRotationObjectState("pose");
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("paper, tilt, full"), std::string::npos) << e.what();
+  }
+  ObjectScene scene("cube");
+  RotationExploration e;
+  e.episodes = 0;
+  EXPECT_THROW(exploreObjectScene(scene, RotationObjectState::kTilt, e), Error);
+  e.episodes = 1;
+  e.mode = "jitter";
+  EXPECT_THROW(exploreObjectScene(scene, RotationObjectState::kTilt, e), Error);
+  EXPECT_FALSE(isRotationExploreMode("jitter"));
+  EXPECT_TRUE(isRotationExploreMode("hold"));
+  EXPECT_EQ(rotationObjectStateLayout(parseRotationObjectState("tilt")), "xhand_tilt");
 }

@@ -232,7 +232,9 @@ void checkInHandData(const TransitionSet& data, const std::string& what, const s
                            std::to_string(data.action_dim);
   const auto& hands = inhandLayoutHands();
   if (std::find(hands.begin(), hands.end(), data.hand) == hands.end()) {
-    throw Error(what + " is not in-hand data: " + dims + " (in-hand models exist for myohand and xhand)");
+    std::string known;
+    for (const auto& h : hands) known += (known.empty() ? "" : ", ") + h;
+    throw Error(what + " is not in-hand data: " + dims + " (in-hand models exist for " + known + ")");
   }
   const InHandLayout& layout = inhandLayout(data.hand);
   if (data.state_dim != layout.stateDim() || data.action_dim != layout.action_dim) {

@@ -11,6 +11,7 @@
 #include "modex/Transition.h"
 #include "modex/core/error.h"
 #include "modex/core/input_checks.h"
+#include "modex/core/rotation_data.h"
 #include "modex/core/rotation_task.h"
 #include "modex/plan/parallel.h"
 
@@ -25,29 +26,6 @@ Eigen::VectorXd jointsOf(const modex::HandState& h) {
   return Eigen::Map<const Eigen::VectorXd>(h.joint_positions.data(), kRotationHandDim);
 }
 double degrees(double rad) { return rad * 180.0 / M_PI; }
-}  // namespace
-
-namespace {
-// The exploration's next joint targets (~rotate_explore): "uniform" draws new ones
-// every step (the authors' random data); "hold" keeps each draw 2-6 steps, so a
-// finger pushes for longer than one 0.1 s step; "walk" moves them by a random step
-// of 0.25 * scale, a random walk that sweeps the fingers through their range.
-Eigen::VectorXd explorationAction(const std::string& mode, const Eigen::VectorXd& last, double scale, int* hold,
-                                  std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> uniform(-1.0, 1.0);
-  Eigen::VectorXd a = last;
-  if (mode == "walk") {
-    for (int k = 0; k < a.size(); ++k) a[k] = std::clamp(a[k] + 0.25 * scale * uniform(rng), -scale, scale);
-    return a;
-  }
-  if (mode == "hold" && *hold > 0) {
-    --*hold;
-    return a;
-  }
-  for (int k = 0; k < a.size(); ++k) a[k] = scale * uniform(rng);
-  if (mode == "hold") *hold = std::uniform_int_distribution<int>(1, 5)(rng);
-  return a;
-}
 }  // namespace
 
 RotateService::RotateService(ros::NodeHandle& pnh, ros::NodeHandle& hand_nh, std::atomic<bool>* stop,
@@ -208,13 +186,12 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
       planner->resetEpisode();
     }
     std::mt19937_64 rng(req.seed);
-    std::uniform_real_distribution<double> uniform(-1.0, 1.0);
     // exploration: each episode's targets uniform within a scale drawn in [0.1, 1] about the
     // rest pose (action 0): the full range for the hand model's coverage, gentle episodes
     // that keep the object in the hand for the object model's
     const double scale = std::uniform_real_distribution<double>(0.1, 1.0)(rng);
     const std::string explore_mode = pnh_.param<std::string>("rotate_explore", "uniform");
-    if (explore_mode != "uniform" && explore_mode != "hold" && explore_mode != "walk") {
+    if (!isRotationExploreMode(explore_mode)) {
       throw Error("~rotate_explore is " + quotedValue(explore_mode) + " (expected uniform, hold or walk)");
     }
     Eigen::VectorXd explore_action = Eigen::VectorXd::Zero(kRotationHandDim);
@@ -270,7 +247,7 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
         ROS_WARN_THROTTLE(1.0, "planner_node: rotate holding: %s", seen.why.c_str());
       } else if (!planner) {  // exploration acts whatever the tracker sees: the hand model needs every step
         held_run = 0;
-        explore_action = explorationAction(explore_mode, explore_action, scale, &explore_hold, rng);
+        explore_action = rotationExplorationAction(explore_mode, explore_action, scale, &explore_hold, rng);
         action.assign(explore_action.data(), explore_action.data() + explore_action.size());
       } else {
         if (!lockstep) {

@@ -38,6 +38,7 @@ int evalReachUnderFaults(const Args& args);
 int evalRealtime(const Args& args);
 int evalRotateSim(const Args& args);
 int evalRotateReach(const Args& args);
+int evalRotatePredict(const Args& args);
 
 namespace {
 
@@ -110,6 +111,11 @@ const char* kUsage =
     "                                model would let the planner do (docs/real_inhand.md)\n"
     "  eval rotate-reach [--object cube|orange|cylinder] [--trials 200] [--phases 2] [--seconds 1]\n"
     "                                how far random actions turn the object in its scene (the scenes' reach)\n"
+    "  eval rotate-predict [--object cube] [--state paper,tilt,full] [--episodes 240] [--test-episodes 60] [--steps 50]\n"
+    "        [--explore uniform|hold|walk] [--lr 1e-4] [--method pddm (ours: --hand-model F, paper state only)]\n"
+    "        [--epochs 20] [--seed 0] [--threads 1]\n"
+    "                                the rehearsal's exploration from the ground truth, in the paper's object state\n"
+    "                                and richer ones: how well a learned model predicts the object's turn\n"
     "  eval adaptation [--hand myohand,shadow,allegro] [--setting quasi_static] [--broken A,B] [--fatigue 0.8,0.6,..]\n"
     "        [--fatigue-group A,B] [--finetune-samples 1000] [--eval-samples 500] [--finetune-epochs 30]\n"
     "        [--train-transitions 10000] [--epochs E] [--model F] [--seed 0] [--out docs/results]\n"
@@ -286,6 +292,7 @@ int main(int argc, char** argv) {
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "realtime") return evalRealtime(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "rotate-sim") return evalRotateSim(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "rotate-reach") return evalRotateReach(args);
+    if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "rotate-predict") return evalRotatePredict(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "inhand") return evalInHand(args, argv);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "adaptation") {
       if (args.get("online", "false") == "true") return evalOnlineAdaptation(args);

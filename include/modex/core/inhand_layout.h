@@ -8,6 +8,9 @@
 //            position u, v (fractions of the image) and yaw as cos, sin (4);
 //            12 joint targets (the paper's real-world rotation: "the hand state
 //            is represented by joint positions")
+//   xhand_tilt, xhand_full: the XHAND with richer object states (rotation_data.h):
+//            + the object's z axis' world x, y (6 object values), and + its height,
+//            velocities and the joints' velocities (25): what the paper's state leaves out
 #pragma once
 #include <string>
 #include <vector>
@@ -23,7 +26,7 @@ struct InHandLayout {
   int stateDim() const { return hand_dim + object_dim; }
 };
 
-// The hands in-hand models exist for (myohand, xhand).
+// The layouts in-hand models exist for (myohand, xhand, xhand_tilt, xhand_full).
 const std::vector<std::string>& inhandLayoutHands();
 // Unknown hand: modex::Error listing the known ones.
 const InHandLayout& inhandLayout(const std::string& hand);
