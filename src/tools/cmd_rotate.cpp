@@ -212,7 +212,8 @@ int evalRotatePredict(const Args& args) {
   train_e.steps = test_e.steps = static_cast<int>(args.number("steps", 50));
   train_e.seed = static_cast<std::uint64_t>(args.number("seed", 0));
   test_e.seed = train_e.seed + 1000000;  // episodes none of the training saw
-  train_e.mode = test_e.mode = args.get("explore", "uniform");
+  train_e.mode = args.get("explore", "uniform");
+  test_e.mode = args.get("test-explore", train_e.mode);  // e.g. smooth sequences, as a planner's, held out
   learn::InHandTrainConfig tc = learn::defaultInHandTrainConfig(method);
   tc.seed = train_e.seed;
   tc.epochs = static_cast<int>(args.number("epochs", 20));
@@ -237,9 +238,10 @@ int evalRotatePredict(const Args& args) {
   }
   ObjectScene scene(object);
   const std::string task = "rotate_" + object;
-  std::printf("rotate-predict %s: %d training and %d held-out episodes of %d steps (0.1 s), exploration %s, %s, %d epochs, "
-              "lr %g\n", object.c_str(), train_e.episodes, test_e.episodes, train_e.steps, train_e.mode.c_str(),
-              learn::inhandMethodName(method).c_str(), tc.epochs, tc.learning_rate);
+  std::printf("rotate-predict %s: %d training and %d held-out episodes of %d steps (0.1 s), exploration %s (held out: %s), "
+              "%s, %d epochs, lr %g\n", object.c_str(), train_e.episodes, test_e.episodes, train_e.steps,
+              train_e.mode.c_str(), test_e.mode.c_str(), learn::inhandMethodName(method).c_str(), tc.epochs,
+              tc.learning_rate);
   for (const RotationObjectState st : states) {
     const auto t0 = std::chrono::steady_clock::now();
     const TransitionSet data = exploreObjectScene(scene, st, train_e), test = exploreObjectScene(scene, st, test_e);
@@ -259,9 +261,10 @@ int evalRotatePredict(const Args& args) {
     std::printf(
         "state %s (%d values, %zu training / %zu held-out pairs, explored in %.0f s, trained in %.0f s): turn error, "
         "degrees, model vs nothing moves: 1 step %.3f vs %.3f; 7 steps open loop %.2f vs %.2f (%ld windows, R^2 %.2f); "
-        "7-step windows turning past 5 deg %.2f vs %.2f (%ld)\n",
+        "7-step windows turning past 5 deg %.2f vs %.2f (%ld); validation loss %.4f, train %.4f\n",
         rotationObjectStateName(st).c_str(), data.state_dim, data.size(), test.size(), explore_s, rep.seconds,
-        e.model_1, e.still_1, e.model_7, e.still_7, e.windows, e.r2_7, e.model_7_moving, e.still_7_moving, e.moving);
+        e.model_1, e.still_1, e.model_7, e.still_7, e.windows, e.r2_7, e.model_7_moving, e.still_7_moving, e.moving, rep.validation_loss,
+        rep.train_loss);
     std::fflush(stdout);
   }
   return 0;

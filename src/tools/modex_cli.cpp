@@ -113,7 +113,7 @@ const char* kUsage =
     "                                how far random actions turn the object in its scene (the scenes' reach)\n"
     "  eval rotate-predict [--object cube] [--state paper,tilt,full] [--episodes 240] [--test-episodes 60] [--steps 50]\n"
     "        [--explore uniform|hold|walk] [--lr 1e-4] [--method pddm (ours: --hand-model F, paper state only)]\n"
-    "        [--epochs 20] [--seed 0] [--threads 1]\n"
+    "        [--epochs 20] [--seed 0] [--threads 1] [--test-explore MODE (the held-out episodes'; default --explore)]\n"
     "                                the rehearsal's exploration from the ground truth, in the paper's object state\n"
     "                                and richer ones: how well a learned model predicts the object's turn\n"
     "  eval adaptation [--hand myohand,shadow,allegro] [--setting quasi_static] [--broken A,B] [--fatigue 0.8,0.6,..]\n"
