@@ -114,8 +114,10 @@ class Rehearsal {
         callTrain(t, "the object model");
         progress_["trained_after_rollouts"] = progress_.value("rollouts", 0);
         saveProgress();
-        ros::param::set("/planner/rotate_model", object_model);
       }
+      // the model just trained, or on a resume after a training the run's last one: either
+      // way the planner must be told before the rollouts (it starts with none)
+      ros::param::set("/planner/rotate_model", object_model);
       if (progress_.value("online_steps", 0) * period_ >= online_seconds_) break;
       for (int k = 0; k < iteration_rollouts_ && progress_.value("online_steps", 0) * period_ < online_seconds_; ++k) {
         const int r = progress_.value("rollouts", 0);
