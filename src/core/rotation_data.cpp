@@ -14,14 +14,12 @@ namespace {
 constexpr int kFramesPerStep = 50;  // 0.1 s: the XHAND's 10 Hz
 constexpr double kOutOfHandM = 0.040, kTippedRad = 60 * M_PI / 180;
 
-// The state of `scene` now, measured from the episode's start pose as the planner's
-// SIM+CEM measures it (RotationSimDynamics::stateOf: the default camera's image fractions).
+// The state of `scene` now, measured from the episode's start pose (rotationStateOfPose).
 Eigen::VectorXd stateNow(const ObjectScene& scene, RotationObjectState kind, const Eigen::Isometry3d& start) {
   const HandSnapshot hand = scene.snapshot();
   const Eigen::Isometry3d pose = scene.objectPose();
   const Eigen::Vector3d shift = pose.translation() - start.translation();
-  const Eigen::VectorXd paper = rotationState(hand.joint_positions, 0.5 + 2.40 * shift.x(), 0.5 + 3.20 * shift.y(),
-                                              rotationAboutOwnZ(start, pose));
+  const Eigen::VectorXd paper = rotationStateOfPose(hand.joint_positions, start, pose);
   if (kind == RotationObjectState::kPaper) return paper;
   const Eigen::Vector3d axis = pose.linear().col(2);
   Eigen::VectorXd s(inhandLayout(rotationObjectStateLayout(kind)).stateDim());
@@ -53,6 +51,13 @@ Eigen::VectorXd rotationExplorationAction(const std::string& mode, const Eigen::
 }
 
 bool isRotationExploreMode(const std::string& mode) { return mode == "uniform" || mode == "hold" || mode == "walk"; }
+
+Eigen::VectorXd rotationStateOfPose(const Eigen::VectorXd& joints, const Eigen::Isometry3d& start,
+                                    const Eigen::Isometry3d& pose, double start_yaw) {
+  const Eigen::Vector3d shift = pose.translation() - start.translation();
+  return rotationState(joints, 0.5 + 2.40 * shift.x(), 0.5 + 3.20 * shift.y(),
+                       start_yaw + rotationAboutOwnZ(start, pose));
+}
 
 RotationObjectState parseRotationObjectState(const std::string& name) {
   if (name == "paper") return RotationObjectState::kPaper;

@@ -1,5 +1,7 @@
 #include "modex/plan/inhand_planner.h"
 
+#include "modex/core/rotation_data.h"
+
 #include <cmath>
 #include <thread>
 
@@ -267,10 +269,7 @@ RotationSimDynamics::~RotationSimDynamics() {
 }
 
 Eigen::VectorXd RotationSimDynamics::stateOf(const mjData* d) const {
-  const Eigen::Isometry3d pose = scene_->objectPoseOf(d);
-  const Eigen::Vector3d shift = pose.translation() - start_.translation();
-  return rotationState(scene_->jointPositionsOf(d), 0.5 + 2.40 * shift.x(), 0.5 + 3.20 * shift.y(),
-                       start_yaw_ + rotationAboutOwnZ(start_, pose));
+  return rotationStateOfPose(scene_->jointPositionsOf(d), start_, scene_->objectPoseOf(d), start_yaw_);
 }
 
 void RotationSimDynamics::rollout(const torch::Tensor&, const torch::Tensor& actions, torch::Tensor* traj) {

@@ -14,6 +14,13 @@
 
 namespace modex {
 
+// The paper's rotation state of a true pose, as the default camera above the palm would
+// measure it: u, v = 0.5 + the object's world x, y shift since `start` in image fractions
+// (f 615 px at 0.40 m: 2.40 widths, 3.20 heights a metre), yaw = start_yaw + its turn about
+// its own z since `start`. What the planner's SIM+CEM and the ground-truth exploration record.
+Eigen::VectorXd rotationStateOfPose(const Eigen::VectorXd& joints, const Eigen::Isometry3d& start,
+                                    const Eigen::Isometry3d& pose, double start_yaw = 0);
+
 // What the object part of a state holds (the layouts of inhand_layout.h):
 //   paper: u, v, cos yaw, sin yaw as RotationSimDynamics computes them from the true
 //          pose (the tracker's quantities, without its noise)              -> "xhand"
