@@ -36,16 +36,23 @@ if [ "$count" -eq 0 ] || [ "$missing" -ne 0 ]; then
 fi
 summary=$(catkin_test_results "$results") && status=0 || status=$?
 echo "$summary"
-# a plain closing line: N passed, N failed
+# the failed test cases with the first lines of their messages (a log's tail shows which),
+# then a plain closing line: N passed, N failed
 python3 - "$results" <<'PY'
-import sys, glob, xml.etree.ElementTree as ET
+import os, sys, glob, xml.etree.ElementTree as ET
 tests = failures = errors = skipped = 0
-for f in glob.glob(sys.argv[1] + "/**/*.xml", recursive=True):
+for f in sorted(glob.glob(sys.argv[1] + "/**/*.xml", recursive=True)):
     root = ET.parse(f).getroot()
     suites = [root] if root.tag == "testsuite" else root.findall("testsuite")
     for s in suites:
         tests += int(s.get("tests", 0)); failures += int(s.get("failures", 0))
         errors += int(s.get("errors", 0)); skipped += int(s.get("skipped", s.get("disabled", 0)) or 0)
+        for case in s.findall("testcase"):
+            for bad in case.findall("failure") + case.findall("error"):
+                text = (bad.get("message") or bad.text or "").strip().splitlines()
+                print("FAILED %s: %s.%s" % (os.path.basename(f), case.get("classname"), case.get("name")))
+                for line in text[:6]:
+                    print("    " + line[:300])
 if tests == 0:
     print("run_tests: the result files hold no test cases", file=sys.stderr); sys.exit(1)
 bad = failures + errors

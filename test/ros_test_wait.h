@@ -1,12 +1,13 @@
 // Waiting helpers for the rostests: poll a condition instead of sleeping a fixed
 // time, so a loaded or a fast machine does not turn a race into a failure.
 #pragma once
-#include <ros/master.h>
 #include <ros/ros.h>
 #include <tf2_msgs/TFMessage.h>
+#include <tf2_ros/buffer.h>
 
 #include <functional>
 #include <string>
+#include <vector>
 
 namespace modex_test {
 
@@ -26,33 +27,26 @@ inline bool waitForSubscriber(const ros::Publisher& pub, double seconds = 10.0) 
   return waitUntil([&] { return pub.getNumSubscribers() > 0; }, seconds);
 }
 
-// How many nodes the master lists as publishing `topic` (-1 when it cannot be asked).
-inline int registeredPublishers(const std::string& topic) {
-  XmlRpc::XmlRpcValue args, result, payload;
-  args[0] = ros::this_node::getName();
-  if (!ros::master::execute("getSystemState", args, result, payload, false)) return -1;
-  const XmlRpc::XmlRpcValue& publishers = payload[0];
-  for (int i = 0; i < publishers.size(); ++i) {
-    if (std::string(publishers[i][0]) == topic) return publishers[i][1].size();
+// A tf2_ros::TransformListener made just before has connected to every /tf publisher
+// once it has heard each of them: tf is not latched, and in lockstep it comes only with a
+// step, so a step taken before the listener connects is never seen (a subscriber's
+// connections to its publishers are made one by one, in the background; counting
+// another subscriber's connections does not tell). `publish` makes every publisher send
+// once (a reset or a step); it is repeated, a second apart, until `tf` has every frame
+// of `frames` relative to `fixed`, for at most `seconds`.
+inline bool primeTfListener(const tf2_ros::Buffer& tf, const std::string& fixed, const std::vector<std::string>& frames,
+                            const std::function<void()>& publish, double seconds = 15.0) {
+  auto heard = [&] {
+    for (const auto& f : frames)
+      if (!tf.canTransform(fixed, f, ros::Time(0))) return false;
+    return true;
+  };
+  const ros::WallTime t0 = ros::WallTime::now();
+  while ((ros::WallTime::now() - t0).toSec() < seconds) {
+    publish();
+    if (waitUntil(heard, 1.0)) return true;
   }
-  return 0;
-}
-
-// A tf2_ros::TransformListener made just before: wait until every node publishing `topic`
-// (/tf) is connected. tf is not latched, and in lockstep it comes only with a step, so a
-// step taken before the listener connects is never seen. A probe subscriber made after
-// the listener's connects after it (to the same publishers), so once the probe has every
-// publisher the master lists, the listener has too; a short pause covers the handshake.
-inline bool waitForTfPublishers(double seconds = 10.0, const std::string& topic = "/tf") {
-  ros::NodeHandle nh;
-  ros::Subscriber probe = nh.subscribe<tf2_msgs::TFMessage>(
-      topic, 1, boost::function<void(const tf2_msgs::TFMessage::ConstPtr&)>([](const tf2_msgs::TFMessage::ConstPtr&) {}));
-  const bool ok = waitUntil([&] {
-    const int n = registeredPublishers(topic);
-    return n > 0 && static_cast<int>(probe.getNumPublishers()) >= n;
-  }, seconds);
-  ros::WallDuration(0.2).sleep();
-  return ok;
+  return false;
 }
 
 }  // namespace modex_test

@@ -186,7 +186,10 @@ TEST(InHandSimNode, TheObjectStateMatchesTheTaskStateAndComesOnItsTopicWithTf) {
   ros::AsyncSpinner spinner(1);
   spinner.start();
   // tf is not latched, and in lockstep it comes only with a step: connect first
-  ASSERT_TRUE(modex_test::waitForTfPublishers()) << "the /tf publishers did not connect within 10 s";
+  ASSERT_TRUE(modex_test::primeTfListener(tf, "world", {"object", "object_goal", "IFtip"}, [] {
+    reset(20, "box_small");
+    step(curl(), 1);
+  })) << "no tf of the object, its goal and the fingertips within 15 s of resets and steps";
 
   ASSERT_TRUE(reset(21, "capsule_large").response.success);
   const auto s = step(curl(), 8);
@@ -217,14 +220,14 @@ TEST(InHandSimNode, TheObjectStateMatchesTheTaskStateAndComesOnItsTopicWithTf) {
   auto arrived = [&] {
     std::lock_guard<std::mutex> l(mu);
     return last.step == 8 && last.header.stamp == o.header.stamp && marked() &&
-           tf.canTransform("world", "object", ros::Time(0)) && tf.canTransform("world", "object_goal", ros::Time(0));
+           tf.canTransform("world", "object", o.header.stamp) && tf.canTransform("world", "object_goal", o.header.stamp);
   };
   while (!arrived() && (ros::WallTime::now() - t0).toSec() < 10) ros::WallDuration(0.02).sleep();
   std::lock_guard<std::mutex> l(mu);
   ASSERT_EQ(last.step, 8);
   ASSERT_EQ(last.header.stamp, o.header.stamp);
-  ASSERT_TRUE(tf.canTransform("world", "object", ros::Time(0)));
-  ASSERT_TRUE(tf.canTransform("world", "object_goal", ros::Time(0)));
+  ASSERT_TRUE(tf.canTransform("world", "object", o.header.stamp)) << "no tf of the object at this step's stamp";
+  ASSERT_TRUE(tf.canTransform("world", "object_goal", o.header.stamp)) << "no tf of the goal at this step's stamp";
   ASSERT_TRUE(marked()) << markers.markers.size() << " markers";
   EXPECT_EQ(last.state, o.state);
   const auto obj = tf.lookupTransform("world", "object", ros::Time(0));
@@ -267,7 +270,8 @@ TEST(InHandSimNode, TheObjectStateMatchesTheTaskStateAndComesOnItsTopicWithTf) {
 TEST(InHandSimNode, RobotStatePublisherShowsTheScenesHandPalmUp) {
   tf2_ros::Buffer tf;
   tf2_ros::TransformListener listener(tf);
-  ASSERT_TRUE(modex_test::waitForTfPublishers()) << "the /tf publishers did not connect within 10 s";
+  ASSERT_TRUE(modex_test::primeTfListener(tf, "world", {"object", "THtip", "LFtip"}, [] { reset(1, "box_small"); }))
+      << "no tf of the object and the fingertips within 15 s of resets";
   ASSERT_TRUE(reset(1, "box_small").response.success);
   step(curl(), 6);
   const auto r = reset(8, "ellipsoid_large");  // a reset's state is consistent: joints and sites of one pose
@@ -312,9 +316,14 @@ TEST(InHandSimNode, MuscleCommandsMoveTheFingertipsAndBadOnesAreHeldOff) {
   modex::HandCommand good;
   good.action.assign(39, 0.3);
   pub.publish(good);
-  ros::WallDuration(0.5).sleep();
+  // the command comes over its own connection, the step over the service's: until it has
+  // arrived a step holds the last action (at most 20 of the episode's 40 steps left)
   auto held = step({}, 1);
-  ASSERT_TRUE(held.response.success);
+  for (int i = 0; i < 20 && held.response.success && held.response.state.action != good.action; ++i) {
+    ros::WallDuration(0.25).sleep();
+    held = step({}, 1);
+  }
+  ASSERT_TRUE(held.response.success) << held.response.message;
   EXPECT_EQ(held.response.state.action, good.action);
   modex::HandCommand bad = good;
   bad.action[5] = std::numeric_limits<double>::infinity();
@@ -442,7 +451,11 @@ TEST(InHandSimNode, RealtimeEpisodesEndAfter50StepsAndHoldUntilReset) {
                                                                });
   ros::AsyncSpinner spinner(1);
   spinner.start();
-  ros::WallDuration(1.0).sleep();  // connect
+  // connected once a state has come (the node publishes every 10 ms, also once an episode is done)
+  ASSERT_TRUE(modex_test::waitUntil([&] {
+    std::lock_guard<std::mutex> l(mu);
+    return !seen.empty();
+  }, 10.0)) << "no /rt/object_state within 10 s";
   modex::ResetHand r;
   r.request.seed = 1;
   r = call("/rt/reset", r);

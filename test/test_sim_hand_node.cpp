@@ -78,8 +78,10 @@ TEST(SimHandNode, RealtimeModePublishesAtTheControlRate) {
     ++count;
     last = *m;
   });
-  ros::WallDuration(1.0).sleep();  // connect
-  ros::spinOnce();
+  ASSERT_TRUE(modex_test::waitUntil([&] {
+    ros::spinOnce();
+    return count > 0;
+  }, 10.0)) << "no /rt/state within 10 s";  // connected
   count = 0;
   const ros::WallTime t0 = ros::WallTime::now();
   while ((ros::WallTime::now() - t0).toSec() < 3.0) {
