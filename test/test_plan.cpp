@@ -13,6 +13,7 @@
 #include <fstream>
 
 #include "modex/core/error.h"
+#include "modex/core/hand_description.h"
 #include "modex/core/explore.h"
 #include "modex/learn/trainer.h"
 #include "modex/plan/reach_eval.h"
@@ -540,6 +541,59 @@ TEST(EvalReach, BadInputIsRefusedBeforeAnyWork) {
   EXPECT_EQ(status, 0) << help;
   EXPECT_NE(help.find("usage: modex <subcommand>"), std::string::npos) << help;
   EXPECT_FALSE(std::filesystem::exists("/tmp/modex_never")) << "--help ran the study";
+}
+
+// Each subcommand takes only the options its usage lists: another subcommand's option
+// (eval inhand reads --seeds; --seed is reach's, train's, ..) is refused by name, with the
+// ones it takes, before any work; what the usage lists for it is still taken.
+TEST(Cli, AnOptionOfAnotherSubcommandIsRefusedNamingTheOnesItTakes) {
+  int status = 0;
+  std::filesystem::remove_all("/tmp/modex_never");
+  std::string out = run(std::string(MODEX_CLI) + " eval inhand --out /tmp/modex_never --seed 1", &status);
+  EXPECT_NE(status, 0) << out;
+  EXPECT_NE(out.find("unknown option --seed for `modex eval inhand`"), std::string::npos) << out;
+  EXPECT_NE(out.find("--seeds"), std::string::npos) << "names the ones it takes: " << out;
+  EXPECT_FALSE(std::filesystem::exists("/tmp/modex_never")) << "no work before the check";
+  out = run(std::string(MODEX_CLI) + " hands --hand allegro", &status);
+  EXPECT_NE(status, 0) << out;
+  EXPECT_NE(out.find("unknown option --hand for `modex hands` (it takes none)"), std::string::npos) << out;
+  out = run(std::string(MODEX_CLI) + " train inhand --data /tmp/modex_never/none --patience 3", &status);
+  EXPECT_NE(out.find("unknown option --patience for `modex train inhand`"), std::string::npos) << out;
+  // train's model options are taken by what trains through them (reach), and a study's
+  // cell options by the studies; a yes/no option is true or false, nothing else
+  out = run(std::string(MODEX_CLI) + " reach --hand allegro --patience 3 --episodes 0", &status);
+  EXPECT_EQ(out.find("unknown option"), std::string::npos) << out;
+  EXPECT_NE(out.find("--episodes must be > 0, got 0"), std::string::npos) << out;
+  EXPECT_EQ(out.find("explored"), std::string::npos) << "refused before exploring: " << out;
+  out = run(std::string(MODEX_CLI) + " eval inhand --task reorient8 --method ours --list-cells true", &status);
+  EXPECT_EQ(status, 0) << out;
+  out = run(std::string(MODEX_CLI) + " eval reach --out /tmp/modex_never --quick 1", &status);
+  EXPECT_NE(status, 0) << out;
+  EXPECT_NE(out.find("--quick must be true or false, not '1'"), std::string::npos) << out;
+}
+
+// Every `rosrun modex modex ...` in the README, the docs and the scripts is a command line
+// the tool accepts (scripts/check_documented_commands.py, through the tool's
+// MODEX_CHECK_OPTIONS_OF): a documented command is never refused.
+TEST(Cli, EveryDocumentedCommandLineIsAccepted) {
+  int status = 0;
+  const std::string root = modex::defaultPackageRoot();
+  const std::string out =
+      run("python3 " + root + "/scripts/check_documented_commands.py " + MODEX_CLI + " " + root, &status);
+  EXPECT_EQ(status, 0) << out;
+  EXPECT_NE(out.find(" 0 refused"), std::string::npos) << out;
+  EXPECT_EQ(out.find(" 0 documented command lines"), std::string::npos) << "it found the commands: " << out;
+  // and a wrong one is named with its file and line
+  const std::string bad_root = "/tmp/modex_documented_commands";
+  std::filesystem::remove_all(bad_root);
+  std::filesystem::create_directories(bad_root + "/docs");
+  std::ofstream(bad_root + "/docs/study.md") << "# a study\n\n```bash\nrosrun modex modex eval inhand --task reorient8 \\\n"
+                                                "  --seed 1   # resumes seed 1\nrosrun modex modex hands\n```\n";
+  const std::string refused = run("python3 " + root + "/scripts/check_documented_commands.py " + MODEX_CLI + " " + bad_root, &status);
+  EXPECT_NE(status, 0) << refused;
+  EXPECT_NE(refused.find("docs/study.md:4: modex eval inhand: unknown option --seed"), std::string::npos) << refused;
+  EXPECT_NE(refused.find("2 documented command lines checked, 1 refused"), std::string::npos) << refused;
+  std::filesystem::remove_all(bad_root);
 }
 
 // This project's machines set OPENBLAS_CORETYPE=Haswell on AVX-512 CPUs: said, not changed.

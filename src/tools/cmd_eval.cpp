@@ -60,7 +60,7 @@ StudyVolume studyVolume(const Args& args, const std::string& hand, Setting setti
   } catch (const YAML::Exception& e) {
     throw Error(path + ": " + e.what());
   }
-  const bool quick = args.get("quick", "false") == "true";
+  const bool quick = args.flag("quick", false);
   YAML::Node entry = root["quick"][s];
   StudyVolume v;
   v.source = "the project's (quick)";

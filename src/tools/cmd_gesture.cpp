@@ -94,13 +94,13 @@ int gestureCommand(const Args& args) {
   }
   plan::ModelSet models;
   models.forward = loadOrTrain(args, "forward", learn::ModelKind::kForward, &data);
-  if (args.get("bidirectional", "true") == "true") {
+  if (args.flag("bidirectional", true)) {
     models.inverse = loadOrTrain(args, "inverse", learn::ModelKind::kInverse, &data);
   }
   gesture::GestureConfig cfg = gesture::GestureConfig::defaults(hand.name);
   cfg.mpc_steps = static_cast<int>(args.number("steps", cfg.mpc_steps));
-  cfg.correct_offset = args.get("correct-offset", "true") == "true";
-  cfg.return_to_best = args.get("return-to-best", "true") == "true";
+  cfg.correct_offset = args.flag("correct-offset", true);
+  cfg.return_to_best = args.flag("return-to-best", true);
   cfg.planner.iterations = static_cast<int>(args.number("iterations", cfg.planner.iterations));
   cfg.planner.samples = static_cast<int>(args.number("samples", cfg.planner.samples));
   cfg.planner.threads = threads;
@@ -130,7 +130,7 @@ int gestureCommand(const Args& args) {
     }
     std::fflush(stdout);
     if (args.options.count("text") && args.options.count("save")) {
-      library.add(g, args.get("replace", "false") == "true");
+      library.add(g, args.flag("replace", false));
       library.save(library_path);
       std::printf("saved '%s' into %s\n", g.name.c_str(), library_path.c_str());
     }

@@ -47,7 +47,7 @@ void applyAuthorsEpisodes(InHandOptions* env, plan::InHandCostConfig* cost, int*
 
 // The paper's and the authors' choices where they differ (../shared/reference/inhand.md).
 void applyVariant(const Args& args, plan::InHandLoopConfig* c) {
-  if (args.get("authors", "false") == "true") {
+  if (args.flag("authors", false)) {
     applyAuthorsEpisodes(&c->env, &c->cost, &c->min_episode_steps);
     c->train.discount = 0.98;
     c->renormalise = true;
@@ -305,7 +305,7 @@ int evalInHand(const Args& args, char** argv) {
   for (const auto& m : methods)
     factorized = factorized || (!isSimCem(m) && !isSac(m) && learn::isFactorized(learn::parseInHandMethod(m)));
   const std::string hand_path = args.get("hand-model", (runs / "hand_model.modex").string());
-  if ((factorized || args.get("pretrain-only", "false") == "true") && !fs::exists(hand_path)) {
+  if ((factorized || args.flag("pretrain-only", false)) && !fs::exists(hand_path)) {
     plan::InHandHandPretrainConfig hc;
     hc.transitions = static_cast<long>(args.number("hand-transitions", 100000));
     hc.epochs = static_cast<int>(args.number("hand-epochs", 100));
@@ -330,7 +330,7 @@ int evalInHand(const Args& args, char** argv) {
     if (fs::exists(hc.checkpoint_path)) fs::remove(hc.checkpoint_path);
   }
 
-  if (args.get("pretrain-only", "false") == "true") {
+  if (args.flag("pretrain-only", false)) {
     std::printf("eval inhand: hand model %s; --pretrain-only: no runs\n", hand_path.c_str());
     return 0;
   }

@@ -61,7 +61,7 @@ learn::TrainConfig trainConfigFrom(const Args& args, Setting setting) {
   c.early_stop_patience = static_cast<int>(args.number("patience", 10));
   c.seed = static_cast<std::uint64_t>(args.number("seed", 0));
   c.threads = checkedThreadCount(args.number("threads", 1), "--threads");
-  c.resume = args.get("resume", "true") != "false";
+  c.resume = args.flag("resume", true);
   c.validate();
   return c;
 }
@@ -97,7 +97,7 @@ int train(const Args& args) {
   const auto bags = splitList(required(args, "bags"));
   const std::string out = required(args, "out");
   std::vector<ros_bridge::BagReadReport> reports;
-  const TransitionSet data = ros_bridge::readTransitionBags(bags, args.get("recover", "false") == "true", &reports);
+  const TransitionSet data = ros_bridge::readTransitionBags(bags, args.flag("recover", false), &reports);
   for (size_t i = 0; i < bags.size(); ++i) {
     std::printf("data %s: %zu transitions%s%s\n", bags[i].c_str(), reports[i].transitions,
                 reports[i].recovered ? " -- " : "", reports[i].note.c_str());
@@ -183,7 +183,7 @@ int benchTrain(const Args& args) {
               nlohmann::json(cfg.hidden).dump().c_str(), cfg.effectiveHorizon(e.setting), cfg.threads, data.size(),
               r.epochs_run, samples / seconds, samples * cfg.effectiveHorizon(e.setting) / seconds,
               r.info.training.value("validation_mse_m2", 0.0));
-  if (args.get("compare-python", "false") == "true" && cfg.kind == learn::ModelKind::kForward) {
+  if (args.flag("compare-python", false) && cfg.kind == learn::ModelKind::kForward) {
     std::string widths;
     for (int h : cfg.hidden) widths += (widths.empty() ? "" : ",") + std::to_string(h);
     const double py = pythonReference("train",

@@ -128,7 +128,7 @@ int benchPlan(const Args& args) {
   if (methods.size() == 1 && methods[0] == "all") methods = plan::methodNames();
   const int repeats = static_cast<int>(args.number("repeats", 15));
   if (repeats < 1) throw Error("--repeats must be >= 1");
-  const bool naive = args.get("naive", "true") != "false";
+  const bool naive = args.flag("naive", true);
   for (const auto& hand_name : hands) {
     const HandDescription hand = loadHand(hand_name);
     for (const auto& setting_name : settings) {
@@ -178,7 +178,7 @@ int benchPlan(const Args& args) {
           }
           std::printf(" naive_ms_per_step=%.2f speedup=%.2f", medianOf(slow_ms), medianOf(slow_ms) / step_ms);
         }
-        if (args.get("compare-python", "false") == "true" && cem) {
+        if (args.flag("compare-python", false) && cem) {
           std::string widths;
           for (int h : hidden) widths += (widths.empty() ? "" : ",") + std::to_string(h);
           const int py_threads = std::max(threads, blas_threads);
@@ -272,6 +272,12 @@ int reach(const Args& args) {
   eval.episodes = static_cast<int>(args.number("episodes", 20));
   eval.max_steps = static_cast<int>(args.number("max-steps", 0));
   eval.seed = static_cast<std::uint64_t>(args.number("seed", 0));
+  // bad input refused before minutes of exploring and training
+  if (eval.episodes <= 0) throw Error("--episodes must be > 0, got " + args.get("episodes", ""));
+  if (eval.max_steps < 0) throw Error("--max-steps must be >= 0 (0: the setting's default), got " + args.get("max-steps", ""));
+  if (transitions <= 0) throw Error("--transitions must be > 0, got " + args.get("transitions", ""));
+  if (methods.empty()) throw Error("--method names no method");
+  for (const auto& name : methods) plan::parseMethod(name);
   const auto sim = SimModel::load(hand);
   const auto t0 = std::chrono::steady_clock::now();
   auto seconds = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };

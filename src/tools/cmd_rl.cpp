@@ -26,6 +26,7 @@ rl::SacConfig sacConfigFrom(const Args& args) {
   c.learning_rate = args.number("rl-lr", c.learning_rate);
   c.batch_size = static_cast<int>(args.number("rl-batch", c.batch_size));
   c.learning_starts = static_cast<long>(args.number("rl-learning-starts", c.learning_starts));
+  c.gamma = args.number("rl-gamma", c.gamma);
   return c;
 }
 

@@ -5,10 +5,14 @@
 #include <cctype>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <iostream>
 #include <iterator>
+#include <map>
 #include <set>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include "cli_args.h"
 #include "modex/gesture/check.h"
@@ -45,7 +49,7 @@ namespace {
 const char* kUsage =
     "usage: modex <subcommand> [options]\n"
     "  hands                         list the known hands and their dimensions\n"
-    "  check <hand> [--seconds S] [--setting quasi_static|sequential] [--holds 1500]\n"
+    "  check <hand> [--seconds S] [--setting quasi_static|sequential] [--holds 1500] [--seed 1]\n"
     "                                drive the simulated hand randomly; report stability, workspace, finger bend\n"
     "  bench sim [--hand H|all] [--steps N] [--repeats R] [--setting S]\n"
     "                                mj_step/s: raw MuJoCo loop against the sim node's stepping path\n"
@@ -65,7 +69,7 @@ const char* kUsage =
     "  bag info <bag> | bag recover <bag> <out.bag>\n"
     "  bench train [--hand H] [--setting S] [--transitions N] [--epochs E] [--threads T] [--compare-python true]\n"
     "                                training throughput and held-out error\n"
-    "  ablation data --out file.csv [--hands a,b] [--sizes 1000,3000] [--setting S] [--epochs E]\n"
+    "  ablation data --out file.csv [--hands a,b] [--sizes 1000,3000] [--setting S] [--epochs E] [--threads T]\n"
     "                                forward-model error against data volume (the paper's Fig. 4(a))\n"
     "  bench plan [--hand H|a,b|all] [--setting S|all] [--method M|a,b|all] [--repeats R] [--naive false]\n"
     "        [--compare-python true]  (scripts/bench_python_reference.py, python3-torch: the same CEM in PyTorch)\n"
@@ -99,6 +103,7 @@ const char* kUsage =
     "        [--hand-model F | --hand-transitions 100000 --hand-epochs 100] [--authors true]\n"
     "        [--method sim_cem --threads 2] [--execute mean|best] [--warm-start false] [--start settled|authors]\n"
     "        [--pretrain-only true] [--residual true (the net predicts the change; false: the next state)]\n"
+    "        [--method sac: --rl-steps N --rl-lr 3e-4 --rl-gamma 0.98 --rl-batch 256 --rl-eval-every N --rl-eval-episodes E]\n"
     "        [--velocity false (true: the net also sees the state's change over the previous step)]\n"
     "        [--object-weight 1 (the loss's weight on the object's dims, the fingertips' 1)]\n"
     "                                the in-hand study: online loop per task/method/seed, resumable; inhand.csv\n"
@@ -114,16 +119,18 @@ const char* kUsage =
     "  eval rotate-predict [--object cube] [--state paper,tilt,full] [--episodes 240] [--test-episodes 60] [--steps 50]\n"
     "        [--explore uniform|hold|walk] [--lr 1e-4] [--method pddm (ours: --hand-model F, paper state only)]\n"
     "        [--epochs 20] [--seed 0] [--threads 1] [--test-explore MODE (the held-out episodes'; default --explore)]\n"
+    "        [--residual true]\n"
     "                                the rehearsal's exploration from the ground truth, in the paper's object state\n"
     "                                and richer ones: how well a learned model predicts the object's turn\n"
     "  eval adaptation [--hand myohand,shadow,allegro] [--setting quasi_static] [--broken A,B] [--fatigue 0.8,0.6,..]\n"
     "        [--fatigue-group A,B] [--finetune-samples 1000] [--eval-samples 500] [--finetune-epochs 30]\n"
-    "        [--train-transitions 10000] [--epochs E] [--model F] [--seed 0] [--out docs/results]\n"
+    "        [--train-transitions 10000] [--epochs E] [--model F] [--seed 0] [--out docs/results] [--threads 1]\n"
     "                                the paper's adaptation study: error before/after a fault and per fine-tune\n"
     "                                epoch; adaptation.csv, resumable per scenario\n"
     "  eval adaptation --online [--hand allegro] [--setting quasi_static] [--fatigue 0.6,0.4] [--broken A,B]\n"
     "        [--targets 400] [--fault-after 150] [--block 25] [--steps 3] [--calibration-steps 100] [--finetune-epochs 30]\n"
     "        [--finetune-learning-rate 1e-3] [--min-samples 100] [--refit-every 100] [--seed 0] [--out docs/results]\n"
+    "        [--train-transitions 10000] [--epochs E]\n"
     "        [--refine-until 1000] [--fine-tune-steps 100 (in-process: a fine-tune spans at most N steps)]\n"
     "        [--through process|ros]\n"
     "                                a stream of targets, a fault after N, with and without online adaptation;\n"
@@ -132,37 +139,123 @@ const char* kUsage =
     "                                adaptation_online_ros.csv\n"
     "  eval adaptation --reach [--hand allegro,shadow,myohand] [--setting S] [--episodes 50] [--fatigue ..]\n"
     "        [--broken A,B] [--finetune-samples 1000] [--finetune-epochs 30] [--threads 2] [--out docs/results]\n"
+    "        [--seed 0] [--train-transitions 10000] [--epochs E]\n"
     "                                reach success healthy / faulty with the original models / faulty after\n"
     "                                fine-tuning; adaptation_reach.csv, resumable per scenario\n"
     "  eval realtime [--hand myohand] [--setting sequential] [--forward F --inverse I] [--episodes 30]\n"
     "        [--max-steps 50] [--real-time-factor 1] [--samples N] [--iterations K] [--threads T] [--out docs/results]\n"
     "                                reaching in real time (the hand on its own clock) beside lockstep; realtime.csv\n"
     "  eval ablation [--hand myohand] [--setting S] [--methods modex,fm_cem,sim_cem] [--episodes 30] [--threads T]\n"
+    "        [--out docs/results] [--max-steps-seq 30]\n"
     "                                reach error against planning samples and CEM iterations\n"
     "  gesture [--hand allegro] [--names ok,scissors|all] [--forward fm.modex --inverse im.modex | --transitions N]\n"
     "        [--text \"a request\" --llm-url URL --llm-model M [--llm-key-env OPENAI_API_KEY] [--save name]]\n"
     "        [--llm-timeout S] [--llm-retries N] [--check-as ok (a library check for --text)] [--replace true]\n"
     "        [--library file.yaml] [--steps 3] [--bidirectional true] [--correct-offset true] [--return-to-best true]\n"
-    "        [--threads all cores] [--save-poses FILE (each final pose, scripts/render_gestures.sh)]\n"
+    "        [--threads all cores] [--save-poses FILE (each final pose, scripts/render_gestures.sh)] [--samples N] [--iterations K]\n"
     "                                realise gestures in sim with the quasi-static model and check their geometry\n"
-    "  gesture prompt [--hand H] [--request text]   the few-shot prompt an LLM is sent\n"
+    "  gesture prompt [--hand H] [--request text] [--library file.yaml]   the few-shot prompt an LLM is sent\n"
     "studies (eval reach, eval inhand, eval ablation, ablation data) on a cluster, one cell a process:\n"
     "        [--list-cells true | --cell K | --merge-only true]   (README: Studies on a cluster)\n"
-    "any subcommand: --help prints this; an option not listed here is refused\n";
+    "bench train, ablation data, reach, eval reach and gesture train models: they also take train's\n"
+    "        [--hidden ..] [--lr L] [--batch 64] [--horizon S] [--discount 0.95] [--validation 0.1] [--patience 10] [--seed K]\n"
+    "any subcommand: --help prints this; an option not listed under it is refused\n";
 
 // Options only the tool gives itself (a study's child processes), not listed above.
-const char* kChildOptions[] = {"group", "run"};
+const std::map<std::string, std::vector<std::string>> kChildOptions = {{"eval reach", {"group"}},
+                                                                       {"eval inhand", {"run"}}};
 
-// The options kUsage lists (every "--name" in it) and the children's.
-std::set<std::string> knownOptions() {
-  std::set<std::string> known(std::begin(kChildOptions), std::end(kChildOptions));
-  const std::string usage = kUsage;
-  for (size_t at = usage.find("--"); at != std::string::npos; at = usage.find("--", at + 2)) {
+// The subcommands that train a model through train's options (trainConfigFrom), and the
+// studies that are cut into cells: each group's options are listed once, at the end of
+// kUsage, under a line naming these (keep the two in step).
+const char* kTrainingSubcommands[] = {"bench train", "ablation data", "reach", "eval reach", "gesture"};
+const char* kStudySubcommands[] = {"eval reach", "eval inhand", "eval ablation", "ablation data"};
+
+// Every "--name" in a piece of the usage text.
+void addOptionsIn(const std::string& text, std::set<std::string>* out) {
+  for (size_t at = text.find("--"); at != std::string::npos; at = text.find("--", at + 2)) {
     size_t end = at + 2;
-    while (end < usage.size() && (std::isalnum(static_cast<unsigned char>(usage[end])) || usage[end] == '-')) ++end;
-    if (end > at + 2) known.insert(usage.substr(at + 2, end - at - 2));
+    while (end < text.size() && (std::isalnum(static_cast<unsigned char>(text[end])) || text[end] == '-')) ++end;
+    if (end > at + 2) out->insert(text.substr(at + 2, end - at - 2));
   }
-  return known;
+}
+
+// The options of each subcommand, from kUsage: a line indented two spaces starts a
+// subcommand's block (its name: the words before the first option, argument, '|' or the
+// description's column), deeper lines continue it, a line at the margin ends it; a name
+// listed twice (bench plan, eval reach, eval adaptation) takes the options of all its blocks.
+std::map<std::string, std::set<std::string>> subcommandOptions() {
+  std::map<std::string, std::set<std::string>> options;
+  std::stringstream usage(kUsage);
+  std::string current;
+  for (std::string line; std::getline(usage, line);) {
+    const size_t indent = line.find_first_not_of(' ');
+    if (indent == std::string::npos) continue;
+    if (indent == 0) {
+      current = line.rfind("studies", 0) == 0 ? "(studies)" : line.rfind("bench train, ablation", 0) == 0 ? "(training)" : "";
+    } else if (indent == 2) {
+      std::stringstream words(line.substr(2, line.find("  ", 2) - 2));  // up to the description's column
+      current.clear();
+      for (std::string w; words >> w && w[0] != '[' && w[0] != '<' && w[0] != '-' && w != "|";) {
+        current += (current.empty() ? "" : " ") + w;
+      }
+    }
+    if (current.empty()) continue;
+    addOptionsIn(line, &options[current]);
+  }
+  for (const char* name : kStudySubcommands) options[name].insert(options["(studies)"].begin(), options["(studies)"].end());
+  for (const char* name : kTrainingSubcommands) options[name].insert(options["(training)"].begin(), options["(training)"].end());
+  for (const auto& [name, extra] : kChildOptions) options[name].insert(extra.begin(), extra.end());
+  options.erase("(studies)");
+  options.erase("(training)");
+  return options;
+}
+
+// The subcommand a command line names ("eval inhand", "train", ..) as kUsage lists it; empty
+// when kUsage does not list it (main then says it is unknown).
+std::string subcommandOf(const Args& args, const std::map<std::string, std::set<std::string>>& known) {
+  if (args.words.size() >= 2 && known.count(args.words[0] + " " + args.words[1])) return args.words[0] + " " + args.words[1];
+  return known.count(args.words[0]) ? args.words[0] : "";
+}
+
+// A mistyped option must not be silently ignored (a study would run for hours without it):
+// an option its subcommand does not list is refused, naming the ones it takes.
+void refuseUnknownOptions(const Args& args) {
+  const auto known = subcommandOptions();
+  const std::string sub = subcommandOf(args, known);
+  if (sub.empty()) return;
+  const std::set<std::string>& allowed = known.at(sub);
+  for (const auto& [key, value] : args.options) {
+    if (allowed.count(key)) continue;
+    std::string list;
+    for (const auto& o : allowed) list += (list.empty() ? "--" : ", --") + o;
+    throw modex::Error("unknown option --" + key + " for `modex " + sub + "`" +
+                       (allowed.empty() ? " (it takes none)" : " (it takes " + list + ")"));
+  }
+}
+
+int checkOptionsOf(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) {
+    std::fprintf(stderr, "modex: error: cannot read %s\n", path.c_str());
+    return 2;
+  }
+  int checked = 0, refused = 0;
+  for (std::string line; std::getline(in, line); ++checked) {
+    std::vector<std::string> parts = {"modex"};
+    std::stringstream ss(line);
+    for (std::string a; std::getline(ss, a, '\t');) parts.push_back(a);
+    std::vector<char*> argv;
+    for (auto& p : parts) argv.push_back(p.data());
+    try {
+      refuseUnknownOptions(Args(static_cast<int>(argv.size()), argv.data(), 1));
+    } catch (const std::exception& e) {
+      ++refused;
+      std::printf("line %d refused: %s\n", checked + 1, e.what());
+    }
+  }
+  std::printf("%d command lines checked, %d refused\n", checked, refused);
+  return refused ? 1 : 0;
 }
 
 int hands() {
@@ -235,6 +328,10 @@ int check(const Args& args) {
 
 int main(int argc, char** argv) {
   using namespace modex::cli;
+  // scripts/check_documented_commands.py: which of a file's command lines (one a line, the
+  // arguments after `modex` separated by tabs) would the option check refuse? One process
+  // for all: loading the tool costs most of a second.
+  if (const char* file = std::getenv("MODEX_CHECK_OPTIONS_OF")) return checkOptionsOf(file);
   if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
     std::fputs(kUsage, argc < 2 ? stderr : stdout);
     return argc < 2 ? 2 : 0;
@@ -246,13 +343,7 @@ int main(int argc, char** argv) {
       std::fputs(kUsage, stdout);
       return 0;
     }
-    // a mistyped option must not be silently ignored (a study would run for hours without it)
-    const std::set<std::string> known = knownOptions();
-    for (const auto& [key, value] : args.options) {
-      if (!known.count(key)) {
-        throw modex::Error("unknown option --" + key + " (`modex --help` lists the options of every subcommand)");
-      }
-    }
+    refuseUnknownOptions(args);
     if (cmd == "hands") return hands();
     if (cmd == "check") return check(args);
     if (cmd == "bench" && args.words.size() >= 2 && args.words[1] == "sim") return benchSim(args);
@@ -295,8 +386,8 @@ int main(int argc, char** argv) {
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "rotate-predict") return evalRotatePredict(args);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "inhand") return evalInHand(args, argv);
     if (cmd == "eval" && args.words.size() >= 2 && args.words[1] == "adaptation") {
-      if (args.get("online", "false") == "true") return evalOnlineAdaptation(args);
-      if (args.get("reach", "false") == "true") return evalReachUnderFaults(args);
+      if (args.flag("online", false)) return evalOnlineAdaptation(args);
+      if (args.flag("reach", false)) return evalReachUnderFaults(args);
       return evalAdaptation(args);
     }
     std::fprintf(stderr, "modex: unknown subcommand '%s'\n%s", cmd.c_str(), kUsage);

@@ -26,7 +26,7 @@ namespace modex::cli {
 
 // --list-cells: prints the cells; true when it did (the command then returns 0).
 inline bool listCells(const Args& args, const std::vector<std::string>& ids) {
-  if (args.get("list-cells", "false") != "true") return false;
+  if (!args.flag("list-cells", false)) return false;
   for (size_t k = 0; k < ids.size(); ++k) std::printf("%zu\t%s\n", k, ids[k].c_str());
   return true;
 }
@@ -43,7 +43,7 @@ inline std::optional<std::string> selectedCell(const Args& args, const std::vect
   return ids[static_cast<size_t>(k)];
 }
 
-inline bool mergeOnly(const Args& args) { return args.get("merge-only", "false") == "true"; }
+inline bool mergeOnly(const Args& args) { return args.flag("merge-only", false); }
 
 // An exclusive lock on `<path>.lock` for as long as it lives (flock: released if the process dies).
 class MergeLock {
