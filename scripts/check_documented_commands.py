@@ -36,6 +36,8 @@ def command_lines(path):
                 last = t.endswith("`")  # the end of an inline `command`
                 t = t.strip("[]()`\"',")
                 if not t:
+                    if last:
+                        break
                     continue
                 if t.startswith("--"):
                     name = t[2:].split("=")[0].split("|")[0].rstrip(":")
