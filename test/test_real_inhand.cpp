@@ -13,12 +13,16 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <iterator>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <mutex>
 #include <sstream>
 #include <thread>
+
+#include <nlohmann/json.hpp>
 
 #include "modex/HandCommand.h"
 #include "modex/HandState.h"
@@ -439,6 +443,59 @@ TEST(WireFault, AHandThatStopsAnsweringIsHeldNotCommandedAndNoTransitionIsBuiltO
 }
 
 }  // namespace
+
+// A rehearsal killed or ended after a training of the object model and started again
+// with a larger online budget (real_inhand_resume.test runs real_inhand.launch twice on one
+// run_dir): the new planner process must be told the run's model before the rollouts (it was
+// not: ~rotate refused "no rotation model" and the run ended), the rollouts go on from the
+// saved count, and the model it ends with is evaluated again.
+namespace {
+nlohmann::json readProgress(const std::string& run_dir) {
+  nlohmann::json p;
+  std::ifstream in(run_dir + "/progress.json");
+  in >> p;
+  return p;
+}
+std::string readFile(const std::string& path) {
+  std::ifstream in(path);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+int rehearse(const std::string& run_dir, double online_seconds, const std::string& log) {
+  const std::string cmd = "timeout 280 roslaunch modex real_inhand.launch object:=cube run_dir:=" + run_dir +
+                          " explore_seconds:=6 episode_steps:=20 online_seconds:=" + std::to_string(online_seconds) +
+                          " iteration_rollouts:=2 rollout_steps:=10 eval_targets:=1 hand_epochs:=1 object_epochs:=1"
+                          " samples:=100 > " + log + " 2>&1";
+  return std::system(cmd.c_str());
+}
+}  // namespace
+
+TEST(RehearsalResume, ARunStartedAgainAfterItsLastTrainingPlansWithItsModelAndEvaluatesIt) {
+  ros::NodeHandle pnh("~");
+  const std::string run_dir = pnh.param<std::string>("run_dir", "");
+  ASSERT_FALSE(run_dir.empty());
+  fs::remove_all(run_dir);
+  ASSERT_EQ(rehearse(run_dir, 2, run_dir + ".first.log"), 0) << readFile(run_dir + ".first.log");
+  const nlohmann::json first = readProgress(run_dir);
+  ASSERT_GT(first.value("rollouts", 0), 0) << first.dump();
+  // a finished run's last step is the training on its last rollouts: what resumes without one
+  ASSERT_EQ(first.value("trained_after_rollouts", -1), first.value("rollouts", 0)) << first.dump();
+  EXPECT_EQ(first.value("evaluated", 0), 1) << first.dump();
+
+  ASSERT_EQ(rehearse(run_dir, 4, run_dir + ".second.log"), 0) << readFile(run_dir + ".second.log");
+  const std::string log = readFile(run_dir + ".second.log");
+  EXPECT_EQ(log.find("no rotation model"), std::string::npos) << log.substr(log.size() > 3000 ? log.size() - 3000 : 0);
+  const nlohmann::json second = readProgress(run_dir);
+  EXPECT_GT(second.value("rollouts", 0), first.value("rollouts", 0)) << second.dump();
+  EXPECT_GE(second.value("online_steps", 0) * 0.1, 4.0 - 1e-9) << second.dump();
+  EXPECT_EQ(second.value("trained_after_rollouts", -1), second.value("rollouts", 0)) << second.dump();
+  EXPECT_EQ(second.value("explore_steps", 0), first.value("explore_steps", 0)) << "the exploration is not repeated";
+  EXPECT_EQ(second.value("evaluated", 0), 1) << second.dump();
+  // one evaluation row per model evaluated: the first run's and the resumed run's
+  std::ifstream csv(run_dir + "/real_inhand.csv");
+  int rows = 0;
+  for (std::string line; std::getline(csv, line);) rows += line.rfind("cube,", 0) == 0;
+  EXPECT_EQ(rows, 2);
+}
 
 int main(int argc, char** argv) {
   testing::InitGoogleTest(&argc, argv);
