@@ -16,6 +16,7 @@
 #include "modex/Transition.h"
 #include "modex/plan/inhand_study.h"
 #include "modex/ros/transition_bag.h"
+#include "ros_test_wait.h"
 
 using namespace modex;
 namespace fs = std::filesystem;
@@ -151,7 +152,13 @@ TEST(InHandReorient, ReorientRunsMpcToTheEpisodesEndAndPublishesItsTransitions) 
   EXPECT_TRUE(std::isfinite(r.response.final_cos) && std::isfinite(r.response.final_position_error_m));
   EXPECT_EQ(r.response.object.state.size(), 21u);
   EXPECT_NEAR(r.response.object.goal_orientation.w, q[0], 1e-6);
-  ros::WallDuration(0.5).sleep();
+  // the last transition is published just before ~reorient answers: wait for it (at most 10 s),
+  // then a moment for any extra one (which fails below)
+  modex_test::waitUntil([&] {
+    std::lock_guard<std::mutex> lock(g_mutex);
+    return g_transitions >= r.response.steps;
+  }, 10.0);
+  ros::WallDuration(0.3).sleep();
   std::lock_guard<std::mutex> lock(g_mutex);
   EXPECT_EQ(g_transitions, r.response.steps) << "every executed step is published as a transition";
 }

@@ -22,6 +22,7 @@
 #include "modex/gesture/script_cost.h"
 #include "modex/learn/trainer.h"
 #include "modex/plan/reach_eval.h"
+#include "ros_test_wait.h"
 #include "planner_model_params.h"
 #include "small_models.h"
 
@@ -348,12 +349,18 @@ TEST(PlannerNodeSandbox, StopEndsAGestureWhoseEvaluationIsSlow) {
   modex::Gesture g;
   std::atomic<bool> done{false};
   ros::WallTime answered;
+  const double before = lastStamp();
   std::thread caller([&] {
     g = callSource(slow, "/planner/gesture", 100);
     answered = ros::WallTime::now();
     done = true;
   });
-  ros::WallDuration(3.0).sleep();
+  // a ~stop before the gesture has started is forgotten when it starts: stop once the hand has
+  // moved (in lockstep only a gesture's steps move it), after the sandbox's compile and probe
+  EXPECT_TRUE(modex_test::waitUntil([&] {
+    std::lock_guard<std::mutex> lock(g_mutex);
+    return g_last_stamp > before || done;
+  }, 60)) << "the gesture never moved the hand";
   EXPECT_FALSE(done.load()) << g.response.message;
   std_srvs::Trigger stop;
   const ros::WallTime t_stop = ros::WallTime::now();

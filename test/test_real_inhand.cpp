@@ -318,6 +318,12 @@ TEST_F(RotateThroughRos, ExplorationDataTrainTheModelsAndALostTagMakesThePlanner
   EXPECT_EQ(lost.held_steps, 20) << lost.message;  // ~rotate_max_held in a row, then it stops
   EXPECT_NE(lost.message.find("not visible"), std::string::npos) << lost.message;
   EXPECT_LT(lost.steps, 200);
+  // the rollout's last transitions are published just before ~rotate answers: wait for them
+  // (at most 10 s; fewer or more still fail below), then a moment for the last hand states
+  waitFor([&] {
+    return static_cast<int>(seen.hand_pairs.size()) >= lost.steps - lost.held_steps &&
+           static_cast<int>(seen.pairs.size()) >= lost.transitions;
+  }, 10.0);
   ros::WallDuration(0.3).sleep();
   std::lock_guard<std::mutex> l(seen.m);
   EXPECT_EQ(static_cast<int>(seen.hand_pairs.size()), lost.steps - lost.held_steps);  // no command while holding
@@ -429,7 +435,8 @@ TEST(WireFault, AHandThatStopsAnsweringIsHeldNotCommandedAndNoTransitionIsBuiltO
       << call.response.message;
   EXPECT_GE(call.response.held_steps, max_held) << call.response.message;
   EXPECT_LE(call.response.held_steps, max_held + 3) << call.response.message;
-  ros::WallDuration(0.3).sleep();
+  // the last transitions are published just before ~rotate answers: wait for them (at most 10 s)
+  waitFor([&] { return static_cast<int>(hand_pairs.size()) >= call.response.hand_transitions; }, 10.0);
   std::lock_guard<std::mutex> l(seen.m);
   EXPECT_EQ(static_cast<int>(hand_pairs.size()), call.response.hand_transitions);
   for (size_t k = 1; k < hand_pairs.size(); ++k) {

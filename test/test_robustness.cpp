@@ -9,6 +9,7 @@
 #include <std_srvs/Trigger.h>
 #include <sys/stat.h>
 
+#include <atomic>
 #include <chrono>
 #include <climits>
 #include <cmath>
@@ -27,10 +28,13 @@
 #include "modex/SetActuatorFault.h"
 #include "modex/StepHand.h"
 #include "modex/TrainModel.h"
+#include "modex/TrainProgress.h"
+#include "modex/Transition.h"
 #include "modex/core/explore.h"
 #include "modex/core/sim_hand.h"
 #include "modex/learn/internal_model.h"
 #include "modex/ros/transition_bag.h"
+#include "ros_test_wait.h"
 
 namespace fs = std::filesystem;
 
@@ -436,6 +440,8 @@ TEST(Robustness, CancelWhileIdleDoesNotStopTheNextTraining) {
 
 TEST(Robustness, CancelDuringTopicCollectionReturnsPromptlyAndTheNextTrainingWorks) {
   const std::string output = (g_dir / "from_silent_topic.modex").string();
+  // the trainer subscribes to the topic while it collects: a publisher here sees when it does
+  ros::Publisher silent = ros::NodeHandle().advertise<modex::Transition>("/robustness/silent", 1);
   auto training = std::async(std::launch::async, [&] {
     modex::TrainModel t = {};
     t.request = validTrain(output);
@@ -445,7 +451,7 @@ TEST(Robustness, CancelDuringTopicCollectionReturnsPromptlyAndTheNextTrainingWor
     call("/trainer/train", t);
     return t.response;
   });
-  ros::WallDuration(1.5).sleep();
+  ASSERT_TRUE(modex_test::waitForSubscriber(silent, 30)) << "the trainer never started collecting from the topic";
   ASSERT_EQ(training.wait_for(std::chrono::seconds(0)), std::future_status::timeout) << "collection ended by itself";
   // meanwhile the node serves: a second training is told who is busy, refusals still come at once
   modex::TrainModel second;
@@ -487,6 +493,13 @@ TEST(Robustness, CancelDuringTopicCollectionReturnsPromptlyAndTheNextTrainingWor
 
 TEST(Robustness, CancelStopsALongTrainingAfterItsEpoch) {
   const std::string output = (g_dir / "long.modex").string();
+  // a cancel before the training has started is answered "nothing is training": wait for its first epoch
+  std::atomic<int> epochs_seen{0};
+  ros::Subscriber progress = ros::NodeHandle().subscribe<modex::TrainProgress>(
+      "/trainer/progress", 100, [&](const modex::TrainProgress::ConstPtr& m) {
+        if (m->job == output) ++epochs_seen;
+      });
+  ASSERT_TRUE(modex_test::waitUntil([&] { return progress.getNumPublishers() > 0; }, 30)) << "no /trainer/progress";
   auto training = std::async(std::launch::async, [&] {
     modex::TrainModel t;
     t.request = validTrain(output);
@@ -495,7 +508,7 @@ TEST(Robustness, CancelStopsALongTrainingAfterItsEpoch) {
     call("/trainer/train", t);
     return t.response;
   });
-  ros::WallDuration(2.0).sleep();
+  ASSERT_TRUE(modex_test::waitUntil([&] { return epochs_seen > 0; }, 60)) << "the long training never reported an epoch";
   std_srvs::Trigger c;
   ASSERT_TRUE(call("/trainer/cancel", c));
   EXPECT_TRUE(c.response.success) << c.response.message;

@@ -158,8 +158,13 @@ TEST(SimHandNode, BadCommandsAreIgnoredAndTheLastValidActionHeld) {
   modex::HandCommand good;
   good.action.assign(39, 0.25);
   pub.publish(good);
-  ros::WallDuration(0.5).sleep();
+  // the command comes over its own connection, the step over the service's: until it has
+  // arrived a step holds the last action
   auto s = step({}, 1);
+  for (int i = 0; i < 40 && s.response.success && s.response.state.action != good.action; ++i) {
+    ros::WallDuration(0.25).sleep();
+    s = step({}, 1);
+  }
   ASSERT_TRUE(s.response.success);
   EXPECT_EQ(s.response.state.action, good.action);
   for (auto bad_value : {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
