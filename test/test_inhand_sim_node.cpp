@@ -480,7 +480,12 @@ TEST(InHandSimNode, RealtimeEpisodesEndAfter50StepsAndHoldUntilReset) {
   const double took = (ros::WallTime::now() - t0).toSec();
   ASSERT_TRUE(ended()) << "the episode should end within 10 s";
   EXPECT_LT(took, 5.0) << "50 steps of 10 ms in realtime";
-  ros::WallDuration(0.5).sleep();
+  modex_test::waitUntil([&] {  // the done state keeps coming: a few more of them (50 a 0.5 s)
+    std::lock_guard<std::mutex> l(mu);
+    int done = 0;
+    for (const auto& m : thisEpisode()) done += m.done;
+    return done > 10;
+  }, 10.0);
   std::lock_guard<std::mutex> l(mu);
   const auto mine = thisEpisode();
   ASSERT_FALSE(mine.empty());

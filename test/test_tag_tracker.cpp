@@ -408,12 +408,14 @@ TEST_F(TrackerIO, DiagnosticsWarnWhileRefusalsAreRecentAndRecover) {
   EXPECT_GT(after, 0.5) << "the refusals were forgotten at once";
   EXPECT_LT(after, 4.5) << "OK only long after the window";
   EXPECT_GE(diagCount("images refused: size out of range"), 3);  // the totals stay
-  // no images at all: not OK (nothing is being tracked)
-  const ros::WallTime quiet_end = ros::WallTime::now() + ros::WallDuration(3.5);
-  while (ros::WallTime::now() < quiet_end) {
+  // no images at all: not OK (nothing is being tracked), once the 2 s window has passed
+  const ros::WallTime quiet_start = ros::WallTime::now();
+  while ((ros::WallTime::now() - quiet_start).toSec() < 10 &&
+         !(main_.level == DiagnosticStatus::WARN && main_.message.find("no image in the last 2 s") != std::string::npos)) {
     ros::spinOnce();
     ros::WallDuration(0.02).sleep();
   }
+  EXPECT_GT((ros::WallTime::now() - quiet_start).toSec(), 1.5) << "warned before the window had passed";
   EXPECT_EQ(main_.level, DiagnosticStatus::WARN) << status();
   EXPECT_NE(main_.message.find("no image in the last 2 s"), std::string::npos) << status();
   expectTracking("a pause in the images");
