@@ -325,8 +325,10 @@ TEST(XhandBridgeNode, GarbageAndCrcFaultsAreCountedAndDoNotCrash) {
   setFault("garbage", 0.3);
   setFault("truncate", 0.2);
   const int before = watch->stateCount();
-  ros::WallDuration(3.0).sleep();
-  ros::spinOnce();
+  // valid replies keep coming between the bad ones (about 20 in 3 s at the hand's rate; at most
+  // 20 s on a loaded machine)
+  EXPECT_TRUE(waitUntil([&] { return watch->stateCount() - before > 10; }, 20.0))
+      << watch->stateCount() - before << " states while the link was faulty";
   EXPECT_TRUE(waitUntil([] {
     return watch->number("link", "crc_errors") > 0 && watch->number("link", "garbage_bytes") > 0 &&
            watch->number("link", "truncated_frames") > 0;
@@ -335,7 +337,6 @@ TEST(XhandBridgeNode, GarbageAndCrcFaultsAreCountedAndDoNotCrash) {
   setFault("corrupt", 0.0);
   setFault("garbage", 0.0);
   setFault("truncate", 0.0);
-  EXPECT_GT(watch->stateCount() - before, 10) << "valid replies keep coming between the bad ones";
   {
     std::lock_guard<std::mutex> l(watch->m);
     for (const auto& p : watch->state.fingertips) EXPECT_TRUE(std::isfinite(p.x + p.y + p.z));
