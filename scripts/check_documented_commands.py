@@ -5,8 +5,9 @@ a documented command that the tool refuses is a broken instruction).
 
   python3 scripts/check_documented_commands.py /path/to/modex [repo root]
 
-Gives the tool every command line at once (MODEX_CHECK_OPTIONS_OF=<file>: it checks each
-line's options and exits): its words and its options' names (values are placeholders in the docs).
+All command lines go to the tool in one process (MODEX_CHECK_OPTIONS_OF=<file>: the tool checks
+the options of each line and exits). Each line passes the command's words and its options'
+names; the docs' values are placeholders, so every option is given the value "x".
 Prints each refused one with its file and line; exits 1 if any was refused."""
 import glob
 import os
