@@ -29,6 +29,8 @@
   <arg name="explore_seconds" default="1200"/>
   <arg name="online_seconds" default="1800"/>
   <arg name="eval_targets" default="10"/>
+  <!-- a name: the run's model evaluated again under it (e.g. with other planner settings), its rows to csv -->
+  <arg name="evaluation" default=""/>
   <arg name="iteration_rollouts" default="10"/>
   <arg name="rollout_steps" default="50"/>
   <arg name="episode_steps" default="50"/>
@@ -39,6 +41,9 @@
   <!-- true: CEM keeps its last plan, shifted (the default: mean 0, variance 1 every step, as the
        authors' in-hand CEM; docs/real_inhand.md compares the two) -->
   <arg name="warm_start" default="false"/>
+  <!-- > 0: smooth plans, each step's joint targets at most this far (of [-1, 1]) from the last
+       (~rotate_max_action_change; 0.25 matches explore_mode:=walk's steps); 0: unconstrained -->
+  <arg name="max_action_change" default="0"/>
   <!-- the exploration's random joint targets (~rotate_explore): uniform, new every step (the authors');
        hold, each draw kept 2-6 steps (longer strokes that turn the object); walk, a random walk -->
   <arg name="explore_mode" default="uniform"/>
@@ -106,6 +111,7 @@
     <param name="rotate_object" value="$(arg object)"/>
     <param name="rotate_samples" value="$(arg samples)"/>
     <param name="rotate_warm_start" value="$(arg warm_start)"/>
+    <param name="rotate_max_action_change" value="$(arg max_action_change)"/>
     <param name="rotate_explore" value="$(arg explore_mode)"/>
     <param name="rotate_threads" value="$(arg threads)"/>
     <param name="rotate_model" value="$(arg rotate_model)"/>
@@ -121,6 +127,7 @@
     <param name="explore_seconds" value="$(arg explore_seconds)"/>
     <param name="online_seconds" value="$(arg online_seconds)"/>
     <param name="eval_targets" value="$(arg eval_targets)"/>
+    <param name="evaluation" value="$(arg evaluation)"/>
     <param name="iteration_rollouts" value="$(arg iteration_rollouts)"/>
     <param name="rollout_steps" value="$(arg rollout_steps)"/>
     <param name="episode_steps" value="$(arg episode_steps)"/>

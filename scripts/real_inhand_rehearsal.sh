@@ -10,9 +10,14 @@
 # Budgets: EXPLORE_SECONDS (1200), ONLINE_SECONDS (1800), EVAL_TARGETS (10); WARM_START=true
 # plans each step from the last plan shifted (default false: the authors' CEM from mean 0);
 # EXPLORE_MODE=hold keeps each random draw of the exploration 2-6 steps (default uniform: new every step);
+# MAX_ACTION_CHANGE=0.25 plans smooth sequences, each step's joint targets at most that far from
+# the last (default 0: unconstrained; 0.25 is the walk exploration's largest step);
 # CAMERA_POSE=tilted renders from config/cameras/tilted.yaml (default: straight above);
 # RUN_SUFFIX=_x keeps the run in real_inhand_runs/<object>_x and its rows in
-# docs/results/real_inhand_<object>_x.csv (default: the main runs and real_inhand.csv).
+# docs/results/real_inhand_<object>_x.csv (default: the main runs and real_inhand.csv);
+# EVALUATION=name evaluates the run's model again under that name (e.g. with other planner
+# settings: WARM_START, MAX_ACTION_CHANGE; EVAL_TARGETS=30 for more targets), rows in
+# docs/results/real_inhand_<object><suffix>@<name>.csv.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 objects=("$@")
@@ -24,11 +29,13 @@ for object in "${objects[@]}"; do
   suffix="${RUN_SUFFIX:-}"
   csv="$PWD/docs/results/real_inhand.csv"
   [ -z "$suffix" ] || csv="$PWD/docs/results/real_inhand_${object}${suffix}.csv"
+  [ -z "${EVALUATION:-}" ] || csv="$PWD/docs/results/real_inhand_${object}${suffix}@${EVALUATION}.csv"
   roslaunch modex real_inhand.launch emulated:=true object:="$object" \
     run_dir:="$PWD/docs/results/real_inhand_runs/$object$suffix" csv:="$csv" camera_pose:="${CAMERA_POSE:-}" \
     explore_seconds:="${EXPLORE_SECONDS:-1200}" online_seconds:="${ONLINE_SECONDS:-1800}" \
     eval_targets:="${EVAL_TARGETS:-10}" rollout_steps:=100 iteration_rollouts:=20 object_epochs:=20 \
-    warm_start:="${WARM_START:-false}" explore_mode:="${EXPLORE_MODE:-uniform}"
+    warm_start:="${WARM_START:-false}" explore_mode:="${EXPLORE_MODE:-uniform}" \
+    max_action_change:="${MAX_ACTION_CHANGE:-0}" evaluation:="${EVALUATION:-}"
   echo "== $object: $(( ($(date +%s) - start) / 60 )) min of wall time"
   [[ " ${tables[*]} " == *" $csv "* ]] || tables+=("$csv")
 done

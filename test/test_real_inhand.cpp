@@ -467,11 +467,11 @@ std::string readFile(const std::string& path) {
   std::ifstream in(path);
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
-int rehearse(const std::string& run_dir, double online_seconds, const std::string& log) {
+int rehearse(const std::string& run_dir, double online_seconds, const std::string& log, const std::string& extra = "") {
   const std::string cmd = "timeout 280 roslaunch modex real_inhand.launch object:=cube run_dir:=" + run_dir +
                           " explore_seconds:=6 episode_steps:=20 online_seconds:=" + std::to_string(online_seconds) +
                           " iteration_rollouts:=2 rollout_steps:=10 eval_targets:=1 hand_epochs:=1 object_epochs:=1"
-                          " samples:=100 > " + log + " 2>&1";
+                          " samples:=100 " + extra + " > " + log + " 2>&1";
   return std::system(cmd.c_str());
 }
 }  // namespace
@@ -498,10 +498,25 @@ TEST(RehearsalResume, ARunStartedAgainAfterItsLastTrainingPlansWithItsModelAndEv
   EXPECT_EQ(second.value("explore_steps", 0), first.value("explore_steps", 0)) << "the exploration is not repeated";
   EXPECT_EQ(second.value("evaluated", 0), 1) << second.dump();
   // one evaluation row per model evaluated: the first run's and the resumed run's
-  std::ifstream csv(run_dir + "/real_inhand.csv");
-  int rows = 0;
-  for (std::string line; std::getline(csv, line);) rows += line.rfind("cube,", 0) == 0;
-  EXPECT_EQ(rows, 2);
+  auto rows = [&] {
+    std::ifstream csv(run_dir + "/real_inhand.csv");
+    int n = 0;
+    for (std::string line; std::getline(csv, line);) n += line.rfind("cube,", 0) == 0;
+    return n;
+  };
+  EXPECT_EQ(rows(), 2);
+
+  // the finished run's model evaluated again under a name, with smooth plans: new rows, nothing
+  // learned or explored, the named evaluation counted apart from the first
+  ASSERT_EQ(rehearse(run_dir, 4, run_dir + ".third.log", "evaluation:=smooth max_action_change:=0.1 eval_targets:=2"), 0)
+      << readFile(run_dir + ".third.log");
+  const nlohmann::json third = readProgress(run_dir);
+  EXPECT_EQ(third.value("rollouts", 0), second.value("rollouts", 0)) << third.dump();
+  EXPECT_EQ(third.value("trained_after_rollouts", -1), second.value("trained_after_rollouts", -2)) << third.dump();
+  EXPECT_EQ(third.value("evaluated@smooth", 0), 2) << third.dump();
+  EXPECT_EQ(third.value("evaluated", 0), 1) << third.dump();
+  EXPECT_EQ(rows(), 4);
+  EXPECT_NE(readFile(run_dir + ".third.log").find("evaluation 'smooth'"), std::string::npos);
 }
 
 int main(int argc, char** argv) {

@@ -294,3 +294,72 @@ TEST(RotationSimDynamics, AHiddenTagReadsAsLostOnlyWhenAsked) {
   EXPECT_EQ(u(0, 0), 10.0f);
   EXPECT_EQ(u(1, 1), 10.0f);
 }
+
+namespace {
+// A known XHAND system for the planner: the joints reach their targets in a step and the
+// yaw turns 0.1 rad per unit of the first target. Remembers the actions it was rolled out with.
+class TurnByFirstTarget : public plan::Dynamics {
+ public:
+  int stateDim() const override { return kRotationStateDim; }
+  int actionDim() const override { return kRotationHandDim; }
+  void rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* traj) override {
+    seen = actions.clone();
+    const int64_t n = actions.size(0), h = actions.size(1);
+    *traj = torch::empty({n, h, kRotationStateDim});
+    for (int64_t i = 0; i < n; ++i) {
+      double yaw = std::atan2(start[15].item<double>(), start[14].item<double>());
+      for (int64_t t = 0; t < h; ++t) {
+        traj->select(0, i).select(0, t).slice(0, 0, 12).copy_(actions[i][t]);
+        yaw += 0.1 * actions[i][t][0].item<double>();
+        traj->select(0, i).select(0, t)[12] = 0.5;
+        traj->select(0, i).select(0, t)[13] = 0.5;
+        traj->select(0, i).select(0, t)[14] = std::cos(yaw);
+        traj->select(0, i).select(0, t)[15] = std::sin(yaw);
+      }
+    }
+  }
+  torch::Tensor seen;
+};
+}  // namespace
+
+// ~rotate_max_action_change / rotate-sim --max-action-change: every rolled-out and every
+// executed action is within the limit of the one before it (the first of the last executed,
+// zero at an episode's start), and the planner still turns the object the way the model says.
+TEST(RotationPlan, SmoothPlansMoveEachJointTargetAtMostTheLimitAStep) {
+  auto owned = std::make_unique<TurnByFirstTarget>();
+  TurnByFirstTarget* system = owned.get();
+  plan::PlannerConfig cfg = plan::inhandPlannerConfig();
+  cfg.samples = 64;
+  cfg.warm_start = true;
+  plan::InHandMpc mpc(std::move(owned), cfg);
+  constexpr double kLimit = 0.25;
+  mpc.limitActionChange(kLimit);
+  EXPECT_DOUBLE_EQ(mpc.maxActionChange(), kLimit);
+  Eigen::VectorXd state = rotationState(Eigen::VectorXd::Zero(12), 0.5, 0.5, 0.0);
+  plan::RotationCost cost(0.6, 0.5, 0.5);
+  mpc.resetEpisode();
+  Eigen::VectorXd last = Eigen::VectorXd::Zero(12);
+  double yaw = 0;
+  for (int step = 0; step < 5; ++step) {
+    const Eigen::VectorXd a = mpc.act(state, cost);
+    ASSERT_EQ(a.size(), 12);
+    EXPECT_LE((a - last).cwiseAbs().maxCoeff(), kLimit + 1e-5) << "executed step " << step;
+    EXPECT_LE(a.cwiseAbs().maxCoeff(), 1.0);
+    // every sample the planner rolled out in its last iteration, step by step
+    const torch::Tensor seen = system->seen;
+    const torch::Tensor last_t = torch::from_blob(Eigen::VectorXf(last.cast<float>()).data(), {12}).clone();
+    EXPECT_LE((seen.select(1, 0) - last_t).abs().max().item<double>(), kLimit + 1e-5) << "step " << step;
+    EXPECT_LE((seen.slice(1, 1) - seen.slice(1, 0, -1)).abs().max().item<double>(), kLimit + 1e-5);
+    yaw += 0.1 * a[0];
+    state = rotationState(a, 0.5, 0.5, yaw);
+    last = a;
+  }
+  // the model turns the yaw with the first target: the plan raises it step by step
+  EXPECT_GT(last[0], 2 * kLimit) << "after 5 steps of at most " << kLimit;
+  // a new episode starts again from the rest pose's action (zero)
+  mpc.resetEpisode();
+  EXPECT_LE(mpc.act(rotationState(Eigen::VectorXd::Zero(12), 0.5, 0.5, 0.0), cost).cwiseAbs().maxCoeff(),
+            kLimit + 1e-5);
+  expectError([&] { mpc.limitActionChange(0); }, "(0, 2]");
+  expectError([&] { mpc.limitActionChange(2.5); }, "(0, 2]");
+}

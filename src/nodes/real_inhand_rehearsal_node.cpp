@@ -16,7 +16,8 @@
 // Every episode's transitions go to their own bags in ~run_dir (explore_NNNN*.bag,
 // online_NNNN.bag) and the phase counters to ~run_dir/progress.json after each
 // episode: killed, the node resumes where it stopped. Ends (and so the launch)
-// when the evaluation is written. Before each episode it waits (~scene_wait, 60 s)
+// when the evaluation is written (~evaluation NAME: a finished run's model evaluated
+// again, under its own counter). Before each episode it waits (~scene_wait, 60 s)
 // for the tracker's state of an image of the reset scene (~object_topic, default
 // /tag_tracker/<object>/state): a camera slow to come up delays the run, not ends it.
 #include <geometry_msgs/PoseStamped.h>
@@ -67,6 +68,9 @@ class Rehearsal {
     max_target_deg_ = pnh.param("max_target_deg", 90.0);
     period_ = pnh.param("period", 0.1);
     scene_wait_ = pnh.param("scene_wait", 60.0);
+    // a name: the run's model evaluated again under it (its own counter in progress.json, so a
+    // finished run is evaluated anew, e.g. with other planner settings; resumable as the first)
+    evaluation_ = pnh.param<std::string>("evaluation", "");
     if (!(explore_seconds_ > 0) || !(online_seconds_ >= 0) || episode_steps_ < 1 || rollout_steps_ < 1 ||
         iteration_rollouts_ < 1 || eval_targets_ < 0 || hand_epochs_ < 1 || object_epochs_ < 1 ||
         !(max_target_deg_ >= 0 && max_target_deg_ < 180) || !(period_ > 0) || !(scene_wait_ > 0)) {
@@ -347,13 +351,16 @@ class Rehearsal {
              "explore_transitions,online_rollouts,ms_per_step_median,seed\n";
     }
     int ok_tracker = 0, ok_truth = 0;
+    const std::string suffix = evaluation_.empty() ? "" : "@" + evaluation_;
+    const std::string evaluated = "evaluated" + suffix, after_steps = "evaluated_after_steps" + suffix;
     // an evaluation belongs to the model it tested: a run resumed with a larger online
     // budget learns on and is evaluated again (new rows, the old ones kept)
-    if (progress_.value("evaluated_after_steps", -1) != progress_.value("online_steps", 0)) {
-      progress_["evaluated"] = 0;
-      progress_["evaluated_after_steps"] = progress_.value("online_steps", 0);
+    if (progress_.value(after_steps, -1) != progress_.value("online_steps", 0)) {
+      progress_[evaluated] = 0;
+      progress_[after_steps] = progress_.value("online_steps", 0);
     }
-    for (int k = progress_.value("evaluated", 0); k < eval_targets_ && ros::ok(); ++k) {
+    if (!evaluation_.empty()) ROS_INFO("rehearsal: evaluation '%s'", evaluation_.c_str());
+    for (int k = progress_.value(evaluated, 0); k < eval_targets_ && ros::ok(); ++k) {
       const double goal = target(100000 + k);
       Eigen::Isometry3d before, after;
       const modex::Rotate::Response r = episode(5000 + k, false, rollout_steps_, goal, "", &before, &after);
@@ -378,7 +385,7 @@ class Rehearsal {
       ok_truth += s_gt;
       ROS_INFO("rehearsal: target %d: %.1f deg; tracker %.1f, truth %.1f: %s / %s", k, deg(goal), deg(tracked),
                deg(truth), s_tr ? "solved" : "missed", s_gt ? "solved" : "missed");
-      progress_["evaluated"] = k + 1;
+      progress_[evaluated] = k + 1;
       saveProgress();
     }
     ROS_INFO("rehearsal: %s done: %d/%d by the tracker, %d/%d by ground truth (this call's trials), %s", object_.c_str(),
@@ -411,7 +418,7 @@ class Rehearsal {
   }
 
   ros::NodeHandle nh_;
-  std::string run_dir_, object_, method_, csv_;
+  std::string run_dir_, object_, method_, csv_, evaluation_;
   double explore_seconds_, online_seconds_, max_target_deg_, period_, scene_wait_;
   int episode_steps_, rollout_steps_, iteration_rollouts_, eval_targets_, hand_epochs_, object_epochs_;
   std::uint64_t seed_;

@@ -76,7 +76,16 @@ plan::InHandMpc& RotateService::mpc() {
     // but lost its tag under the fingers in 7 of 10 trials)
     const plan::PlannerConfig cfg = inhandPlannerParams(pnh_, "rotate", 300);
     const int threads = plan::checkedThreads(pnh_.param("rotate_threads", 1), "~rotate_threads");
-    mpc_ = std::make_unique<plan::InHandMpc>(model, cfg, plan::InHandCostConfig{}, threads);
+    // ~rotate_max_action_change (0: off): smooth plans, each step's joint targets at most this
+    // far from the last (plan::RateLimitedActions), for a model trained on walk exploration
+    const double max_change = pnh_.param("rotate_max_action_change", 0.0);
+    if (!(max_change >= 0 && max_change <= 2)) {
+      throw Error("~rotate_max_action_change must be in [0, 2] (0: off; actions are in [-1, 1]), got " +
+                  std::to_string(max_change));
+    }
+    auto mpc = std::make_unique<plan::InHandMpc>(model, cfg, plan::InHandCostConfig{}, threads);
+    if (max_change > 0) mpc->limitActionChange(max_change);
+    mpc_ = std::move(mpc);
     model_path_ = path;
   }
   return *mpc_;

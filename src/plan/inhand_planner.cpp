@@ -156,6 +156,48 @@ torch::Tensor RotationCost::evaluate(const torch::Tensor& traj, const torch::Ten
   return (step * w).sum(1);
 }
 
+// ------------------------------------------------------------ smooth plans
+namespace {
+void checkMaxActionChange(double max_change) {
+  if (!(max_change > 0 && max_change <= 2)) {
+    throw Error("the largest action change a step must be in (0, 2] (actions are in [-1, 1]), got " +
+                std::to_string(max_change));
+  }
+}
+}  // namespace
+
+RateLimitedActions::RateLimitedActions(std::unique_ptr<Dynamics> inner, double max_change)
+    : inner_(std::move(inner)), max_change_(max_change) {
+  if (!inner_) throw Error("rate-limited actions: no dynamics to plan through");
+  checkMaxActionChange(max_change);
+  setPrevious(Eigen::VectorXd::Zero(inner_->actionDim()));
+}
+
+void RateLimitedActions::setPrevious(const Eigen::VectorXd& action) {
+  if (action.size() != actionDim() || !action.allFinite()) {
+    throw Error("rate-limited actions: the previous action must be " + std::to_string(actionDim()) + " finite values");
+  }
+  previous_ = action.cwiseMax(-1.0).cwiseMin(1.0);
+  const Eigen::VectorXf f = previous_.cast<float>();
+  previous_t_ = torch::from_blob(const_cast<float*>(f.data()), {f.size()}).clone();
+}
+
+torch::Tensor RateLimitedActions::actionsOf(const torch::Tensor& changes) const {
+  const bool single = changes.dim() == 2;
+  const torch::Tensor u = single ? changes.unsqueeze(0) : changes;
+  torch::Tensor out = torch::empty_like(u);
+  torch::Tensor a = previous_t_.expand({u.size(0), u.size(2)});
+  for (int64_t t = 0; t < u.size(1); ++t) {
+    a = (a + u.select(1, t) * max_change_).clamp(-1.0, 1.0);
+    out.select(1, t).copy_(a);
+  }
+  return single ? out.squeeze(0) : out;
+}
+
+void RateLimitedActions::rollout(const torch::Tensor& start, const torch::Tensor& changes, torch::Tensor* trajectory) {
+  inner_->rollout(start, actionsOf(changes), trajectory);
+}
+
 // ---------------------------------------------------------------- MPC
 PlannerConfig inhandPlannerConfig() {
   PlannerConfig c;
@@ -306,6 +348,25 @@ void InHandMpc::reseed(std::uint64_t seed) {
   cfg_.seed = seed;
   cem_ = std::make_unique<CemOptimizer>(cfg_);
   previous_state_.resize(0);
+  if (limiter_) limiter_->setPrevious(Eigen::VectorXd::Zero(limiter_->actionDim()));
+}
+
+void InHandMpc::resetEpisode() {
+  cem_->resetMemory();
+  previous_state_.resize(0);
+  if (limiter_) limiter_->setPrevious(Eigen::VectorXd::Zero(limiter_->actionDim()));
+}
+
+void InHandMpc::limitActionChange(double max_change) {
+  checkMaxActionChange(max_change);  // before the dynamics move: a refused limit leaves the planner as it was
+  if (limiter_) {
+    dynamics_ = limiter_->release();
+    limiter_ = nullptr;
+  }
+  auto limited = std::make_unique<RateLimitedActions>(std::move(dynamics_), max_change);
+  limiter_ = limited.get();
+  dynamics_ = std::move(limited);
+  cem_->resetMemory();  // a plan of actions is not a plan of changes
 }
 
 Eigen::VectorXd InHandMpc::act(const Eigen::VectorXd& state, const Eigen::Vector3d& goal_position,
@@ -335,9 +396,11 @@ Eigen::VectorXd InHandMpc::act(const Eigen::VectorXd& state, Cost& cost, PlanRes
   const torch::Tensor start = torch::from_blob(const_cast<float*>(s.data()), {dim}).clone();
   PlanResult r = cem_->plan(start, *dynamics_, cost, nullptr);
   cem_->shift();
+  if (limiter_) r.actions = limiter_->actionsOf(r.actions);  // the plan's changes -> its actions
   const torch::Tensor first = r.actions[0].to(torch::kFloat64).contiguous().clamp(-1.0, 1.0);
   Eigen::VectorXd a = Eigen::Map<const Eigen::VectorXd>(first.data_ptr<double>(), first.numel());
   if (!a.allFinite()) throw Error("in-hand planner produced a non-finite action");
+  if (limiter_) limiter_->setPrevious(a);
   if (result) *result = std::move(r);
   return a;
 }

@@ -54,12 +54,15 @@ int evalRotateSim(const Args& args) {
                                    : render::Placement().eye;
   if (keep_tag) sim->keepTagInSight(eye);
   plan::InHandMpc mpc(std::move(dyn), cfg);
+  const double max_change = args.number("max-action-change", 0);
+  if (max_change != 0) mpc.limitActionChange(max_change);  // its range named in the error
   std::printf(
       "rotation SIM+CEM, %s: CEM %d x %d x %d on %d thread(s), variance %.2f, warm start %s, position weight %.2f, "
-      "a hidden tag counted as lost %s, camera at (%.3f, %.3f, %.3f), %d steps (%.1f s) a target\n",
+      "a hidden tag counted as lost %s, camera at (%.3f, %.3f, %.3f), %d steps (%.1f s) a target%s\n",
       object.c_str(), samples, cfg.horizon, cfg.iterations, threads, cfg.initial_variance,
       cfg.warm_start ? "true" : "false", cost_cfg.position_weight, keep_tag ? "true" : "false", eye.x(), eye.y(), eye.z(),
-      steps, 0.1 * steps);
+      steps, 0.1 * steps,
+      max_change > 0 ? (", actions change at most " + std::to_string(max_change).substr(0, 4) + " a step").c_str() : "");
   int solved = 0;
   for (size_t k = 0; k < targets.size(); ++k) {
     scene.reset(k);

@@ -98,6 +98,34 @@ class RotationSimDynamics : public Dynamics {
   std::vector<mjData*> workers_;
 };
 
+// Smooth plans: each action (joint targets in [-1, 1]) at most `max_change` from the one
+// before it. The CEM searches the steps' changes u in [-1, 1] and the rollouts see
+// a_t = clamp(a_{t-1} + max_change * u_t, -1, 1), a_{-1} the last action executed. Why: a
+// model trained on smooth exploration (~rotate_explore walk: targets move at most 0.25 a
+// step) is wrong about the jumps an unconstrained plan makes, and the planner exploits it;
+// a plan of the same kind as the data stays where the model was trained (docs/real_inhand.md).
+class RateLimitedActions : public Dynamics {
+ public:
+  RateLimitedActions(std::unique_ptr<Dynamics> inner, double max_change);  // max_change in (0, 2]
+  int stateDim() const override { return inner_->stateDim(); }
+  int actionDim() const override { return inner_->actionDim(); }
+  // The action the plans start from (zero: the rest pose, where an episode starts).
+  void setPrevious(const Eigen::VectorXd& action);
+  const Eigen::VectorXd& previous() const { return previous_; }
+  // Changes [N, H, A] or [H, A] -> the actions they make from previous().
+  torch::Tensor actionsOf(const torch::Tensor& changes) const;
+  void rollout(const torch::Tensor& start, const torch::Tensor& changes, torch::Tensor* trajectory) override;
+  Dynamics& inner() { return *inner_; }
+  std::unique_ptr<Dynamics> release() { return std::move(inner_); }  // the planner's own dynamics back
+  double maxChange() const { return max_change_; }
+
+ private:
+  std::unique_ptr<Dynamics> inner_;
+  double max_change_;
+  Eigen::VectorXd previous_;
+  torch::Tensor previous_t_;  // [A], float
+};
+
 // The in-hand cost over a predicted trajectory: sum_t gamma^t [w_p |pos_t - goal_pos|
 // - w_r cos(axis_t, goal_axis) + w_d 1(|pos_t - goal_pos| > drop distance)], the
 // negative of the paper's reward. The authors' planner drops the position term
@@ -153,14 +181,15 @@ class InHandMpc {
   // Both start a new episode: the CEM's memory and the previous state (a velocity-input
   // model's input: the change between two calls of act()) are forgotten.
   void reseed(std::uint64_t seed);
-  void resetEpisode() {
-    cem_->resetMemory();
-    previous_state_.resize(0);
-  }
+  void resetEpisode();
   // After steps it did not plan (held: a lost tag), the last state it saw is not the one
   // before the next: its change would span several steps, so it is forgotten (zero, as
   // the training data's first step after a gap).
   void forgetPreviousState() { previous_state_.resize(0); }
+  // Smooth plans from now on (RateLimitedActions): each executed action at most
+  // max_change from the last (zero at an episode's start); modex::Error outside (0, 2].
+  void limitActionChange(double max_change);
+  double maxActionChange() const { return limiter_ ? limiter_->maxChange() : 0; }
   // The learned model's dynamics; modex::Error for SIM+CEM's.
   InHandDynamics& dynamics();
   const PlannerConfig& config() const { return cfg_; }
@@ -168,8 +197,9 @@ class InHandMpc {
  private:
   PlannerConfig cfg_;
   InHandCostConfig cost_cfg_;
-  std::unique_ptr<Dynamics> dynamics_;
+  std::unique_ptr<Dynamics> dynamics_;  // what the CEM plans through (a RateLimitedActions around the model when limited)
   InHandDynamics* learned_ = nullptr;
+  RateLimitedActions* limiter_ = nullptr;
   std::unique_ptr<CemOptimizer> cem_;
   Eigen::VectorXd previous_state_;  // the state of the last act() in this episode (empty: none yet)
 };
