@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <mutex>
 #include <thread>
 
@@ -156,6 +157,21 @@ TEST(PlannerNode, BadRequestsFailWithAReasonAndNothingMoves) {
   expectFailure(reach(asVector(g_targets[0])), "/no/such/model.modex");
   EXPECT_EQ(lastStamp(), before) << "a failed plan must not move the hand";
   ros::param::set("/planner/forward_model", (g_dir / "forward.modex").string());
+  // The same file written again (trainer_node retraining to one output) is loaded again on
+  // the next request, not planned around: here replaced by bytes that are no model, refused
+  // naming the file; put back, it plans again.
+  const fs::path model = g_dir / "forward.modex", kept = g_dir / "forward.kept", swap = g_dir / "forward.swap";
+  fs::copy_file(model, kept, fs::copy_options::overwrite_existing);
+  std::ofstream(swap.string()) << "not a model file";
+  fs::rename(swap, model);
+  modex::PlanReach p;
+  p.request.target = asVector(g_targets[0]);
+  ASSERT_TRUE(ros::service::call("/planner/plan", p));
+  EXPECT_FALSE(p.response.success) << "planned with the model loaded before the file changed";
+  EXPECT_NE(p.response.message.find(model.string()), std::string::npos) << p.response.message;
+  fs::rename(kept, model);
+  ASSERT_TRUE(ros::service::call("/planner/plan", p));
+  EXPECT_TRUE(p.response.success) << p.response.message;
 }
 
 // Allegro fingertips in the state: index 0, middle 1, ring 2, thumb 3.

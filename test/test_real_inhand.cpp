@@ -296,6 +296,20 @@ TEST_F(RotateThroughRos, ExplorationDataTrainTheModelsAndALostTagMakesThePlanner
   EXPECT_EQ(planned.step_ms.size(), 8u);
   EXPECT_NEAR(planned.goal_yaw, std::remainder(planned.start_yaw + 0.6, 2 * M_PI), 1e-9);
 
+  // A model written again to the same path (the rehearsal retrains its object model to one file
+  // every iteration) is the one the next call plans with: here the file replaced, as the trainer
+  // replaces it, by the hand model, which ~rotate must then refuse naming the file.
+  const std::string kept = dir_ + "/object_model.kept", swap = o.request.output + ".swap";
+  fs::copy_file(o.request.output, kept, fs::copy_options::overwrite_existing);
+  fs::copy_file(h.request.output, swap, fs::copy_options::overwrite_existing);
+  fs::rename(swap, o.request.output);
+  reset(10);
+  const auto swapped = rotate(0.6, 8, false, 3);
+  EXPECT_FALSE(swapped.success) << "planned with the model it had loaded before: " << swapped.message;
+  EXPECT_NE(swapped.message.find(o.request.output), std::string::npos) << swapped.message;
+  EXPECT_EQ(swapped.steps, 0);
+  fs::rename(kept, o.request.output);  // the object model back: loaded again below
+
   // the tag lost mid-run: the cube put far out of the camera's view after a few steps
   reset(11);
   clear();

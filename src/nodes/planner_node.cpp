@@ -51,6 +51,7 @@
 #include "modex/Reach.h"
 #include "modex/StepHand.h"
 #include "modex/core/error.h"
+#include "modex/core/file_version.h"
 #include "modex/core/input_checks.h"
 #include "modex/gesture/gesture_planner.h"
 #include "modex/gesture/llm_client.h"
@@ -230,15 +231,17 @@ class PlannerNode {
   }
 
   // (Re)loads models and the planner for a method when parameters changed.
-  // (Re)loads the model files named by ~forward_model and ~inverse_model when they changed.
+  // (Re)loads the model files named by ~forward_model and ~inverse_model when they changed:
+  // another path, or the same file written again (trainer_node retraining to one output).
   void loadModels() {
     const std::string fwd = pnh_.param<std::string>("forward_model", ""), inv = pnh_.param<std::string>("inverse_model", "");
-    if (fwd != forward_path_ || inv != inverse_path_) {
+    const FileVersion fv = FileVersion::of(fwd), iv = FileVersion::of(inv);
+    if (fv != forward_version_ || iv != inverse_version_) {
       planners_.clear();
       models_ = plan::ModelSet();
       adaptation_.reset();  // adapted to the old models
-      forward_path_ = fwd;
-      inverse_path_ = inv;
+      forward_version_ = fv;
+      inverse_version_ = iv;
     }
     // kept only once every check passed: a refused file is checked again on the next request
     if (!models_.forward && !fwd.empty()) {
@@ -821,7 +824,7 @@ class PlannerNode {
   HandDescription hand_;
   Setting setting_;
   std::unique_ptr<RosHand> env_;
-  std::string forward_path_, inverse_path_;
+  FileVersion forward_version_, inverse_version_;  // of the files models_ were loaded from
   plan::ModelSet models_;
   std::map<plan::Method, std::unique_ptr<plan::ReachPlanner>> planners_;
   std::mutex busy_;

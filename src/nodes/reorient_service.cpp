@@ -50,7 +50,8 @@ void ReorientService::onObject(const modex::InHandObjectState::ConstPtr& msg) {
 plan::InHandMpc& ReorientService::mpc() {
   const std::string path = pnh_.param<std::string>("inhand_model", "");
   if (path.empty()) throw Error("no in-hand model: set ~inhand_model to a model file (modex eval inhand, trainer_node)");
-  if (path != model_path_ || !mpc_) {
+  const FileVersion version = FileVersion::of(path);
+  if (version != model_version_ || !mpc_) {
     mpc_.reset();
     auto model = loadCheckedInHandModel(path, "~inhand_model");
     if (model->info.hand != "myohand") {
@@ -61,7 +62,8 @@ plan::InHandMpc& ReorientService::mpc() {
     // all cores by default, as ~threads: the node pins torch and OpenBLAS to one thread
     const int threads = plan::checkedThreads(pnh_.param("inhand_threads", plan::hardwareThreads()), "~inhand_threads");
     mpc_ = std::make_unique<plan::InHandMpc>(model, cfg, plan::InHandCostConfig{}, threads);
-    model_path_ = path;
+    ROS_INFO("planner_node: ~inhand_model %s loaded", path.c_str());
+    model_version_ = version;
   }
   return *mpc_;
 }

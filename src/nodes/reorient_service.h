@@ -15,6 +15,7 @@
 
 #include "modex/InHandObjectState.h"
 #include "modex/Reorient.h"
+#include "modex/core/file_version.h"
 #include "modex/plan/inhand_planner.h"
 
 namespace modex {
@@ -40,7 +41,7 @@ class ReorientService {
   ros::Subscriber object_sub_;
   ros::Publisher command_pub_, transitions_pub_;
   ros::ServiceClient step_client_, reset_client_, goal_client_;
-  std::string model_path_;
+  FileVersion model_version_;  // of the file mpc_ was built on: a model retrained to the same path is loaded again
   std::unique_ptr<plan::InHandMpc> mpc_;
   int episode_ = 0;
   ros::ServiceServer server_;

@@ -64,7 +64,8 @@ plan::InHandMpc& RotateService::mpc() {
   if (path.empty()) {
     throw Error("no rotation model: set ~rotate_model to an XHAND in-hand model file (trainer_node kind inhand)");
   }
-  if (path != model_path_ || !mpc_) {
+  const FileVersion version = FileVersion::of(path);
+  if (version != model_version_ || !mpc_) {
     mpc_.reset();
     auto model = loadCheckedInHandModel(path, "~rotate_model");
     if (model->info.hand != "xhand") {
@@ -86,7 +87,8 @@ plan::InHandMpc& RotateService::mpc() {
     auto mpc = std::make_unique<plan::InHandMpc>(model, cfg, plan::InHandCostConfig{}, threads);
     if (max_change > 0) mpc->limitActionChange(max_change);
     mpc_ = std::move(mpc);
-    model_path_ = path;
+    ROS_INFO("planner_node: ~rotate_model %s loaded", path.c_str());
+    model_version_ = version;
   }
   return *mpc_;
 }

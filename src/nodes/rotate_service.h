@@ -24,6 +24,7 @@
 #include "modex/HandState.h"
 #include "modex/ObjectState.h"
 #include "modex/Rotate.h"
+#include "modex/core/file_version.h"
 #include "modex/plan/inhand_planner.h"
 
 namespace modex {
@@ -65,7 +66,7 @@ class RotateService {
   ros::Publisher command_pub_, transitions_pub_, hand_transitions_pub_;
   ros::ServiceClient step_client_;
   modex::HandState last_step_state_;  // lockstep: the step's response
-  std::string model_path_;
+  FileVersion model_version_;  // of the file mpc_ was built on: a model retrained to the same path is loaded again
   std::unique_ptr<plan::InHandMpc> mpc_;
   int episode_ = 0, calls_ = 0;
   ros::ServiceServer server_;
