@@ -6,8 +6,9 @@ a documented command that the tool refuses is a broken instruction).
   python3 scripts/check_documented_commands.py /path/to/modex [repo root]
 
 All command lines go to the tool in one process (MODEX_CHECK_OPTIONS_OF=<file>: the tool checks
-the options of each line and exits). Each line passes the command's words and its options'
-names; the docs' values are placeholders, so every option is given the value "x".
+the options of each line and exits). Only the options' names are checked, by design: the docs
+write values such as N or FILE, so each line is sent as its words and its option names, each
+option with the value "x".
 Prints each refused one with its file and line; exits 1 if any was refused."""
 import glob
 import os

@@ -80,12 +80,14 @@ plan::InHandMpc& RotateService::mpc() {
     // ~rotate_max_action_change (0: off): smooth plans, each step's joint targets at most this
     // far from the last (plan::RateLimitedActions), for a model trained on walk exploration
     const double max_change = pnh_.param("rotate_max_action_change", 0.0);
-    if (!(max_change >= 0 && max_change <= 2)) {
-      throw Error("~rotate_max_action_change must be in [0, 2] (0: off; actions are in [-1, 1]), got " +
-                  std::to_string(max_change));
-    }
     auto mpc = std::make_unique<plan::InHandMpc>(model, cfg, plan::InHandCostConfig{}, threads);
-    if (max_change > 0) mpc->limitActionChange(max_change);
+    if (max_change != 0) {
+      try {
+        mpc->limitActionChange(max_change);  // refuses a value outside (0, 2]
+      } catch (const Error& e) {
+        throw Error(std::string("~rotate_max_action_change (0: off): ") + e.what());
+      }
+    }
     mpc_ = std::move(mpc);
     ROS_INFO("planner_node: ~rotate_model %s loaded", path.c_str());
     model_version_ = version;

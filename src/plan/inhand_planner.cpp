@@ -177,16 +177,15 @@ void RateLimitedActions::setPrevious(const Eigen::VectorXd& action) {
   if (action.size() != actionDim() || !action.allFinite()) {
     throw Error("rate-limited actions: the previous action must be " + std::to_string(actionDim()) + " finite values");
   }
-  previous_ = action.cwiseMax(-1.0).cwiseMin(1.0);
-  const Eigen::VectorXf f = previous_.cast<float>();
-  previous_t_ = torch::from_blob(const_cast<float*>(f.data()), {f.size()}).clone();
+  const Eigen::VectorXf f = action.cwiseMax(-1.0).cwiseMin(1.0).cast<float>();
+  previous_ = torch::from_blob(const_cast<float*>(f.data()), {f.size()}).clone();
 }
 
 torch::Tensor RateLimitedActions::actionsOf(const torch::Tensor& changes) const {
   const bool single = changes.dim() == 2;
   const torch::Tensor u = single ? changes.unsqueeze(0) : changes;
   torch::Tensor out = torch::empty_like(u);
-  torch::Tensor a = previous_t_.expand({u.size(0), u.size(2)});
+  torch::Tensor a = previous_.expand({u.size(0), u.size(2)});
   for (int64_t t = 0; t < u.size(1); ++t) {
     a = (a + u.select(1, t) * max_change_).clamp(-1.0, 1.0);
     out.select(1, t).copy_(a);
@@ -347,8 +346,7 @@ void RotationSimDynamics::rollout(const torch::Tensor&, const torch::Tensor& act
 void InHandMpc::reseed(std::uint64_t seed) {
   cfg_.seed = seed;
   cem_ = std::make_unique<CemOptimizer>(cfg_);
-  previous_state_.resize(0);
-  if (limiter_) limiter_->setPrevious(Eigen::VectorXd::Zero(limiter_->actionDim()));
+  resetEpisode();
 }
 
 void InHandMpc::resetEpisode() {

@@ -111,19 +111,16 @@ class RateLimitedActions : public Dynamics {
   int actionDim() const override { return inner_->actionDim(); }
   // The action the plans start from (zero: the rest pose, where an episode starts).
   void setPrevious(const Eigen::VectorXd& action);
-  const Eigen::VectorXd& previous() const { return previous_; }
-  // Changes [N, H, A] or [H, A] -> the actions they make from previous().
+  // Changes [N, H, A] or [H, A] -> the actions they make from the previous action.
   torch::Tensor actionsOf(const torch::Tensor& changes) const;
   void rollout(const torch::Tensor& start, const torch::Tensor& changes, torch::Tensor* trajectory) override;
-  Dynamics& inner() { return *inner_; }
   std::unique_ptr<Dynamics> release() { return std::move(inner_); }  // the planner's own dynamics back
   double maxChange() const { return max_change_; }
 
  private:
   std::unique_ptr<Dynamics> inner_;
   double max_change_;
-  Eigen::VectorXd previous_;
-  torch::Tensor previous_t_;  // [A], float
+  torch::Tensor previous_;  // [A], float
 };
 
 // The in-hand cost over a predicted trajectory: sum_t gamma^t [w_p |pos_t - goal_pos|
