@@ -7,6 +7,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <random>
 
@@ -355,6 +356,8 @@ TEST(RotationPlan, SmoothPlansMoveEachJointTargetAtMostTheLimitAStep) {
     last = a;
   }
   // the model turns the yaw with the first target: the plan raises it step by step
+  std::printf("[ smooth   ] the first target after 5 steps of at most %.2f: %.3f (> %.2f; at most %.2f)\n", kLimit,
+              last[0], 2 * kLimit, 5 * kLimit);
   EXPECT_GT(last[0], 2 * kLimit) << "after 5 steps of at most " << kLimit;
   // a new episode starts again from the rest pose's action (zero)
   mpc.resetEpisode();
