@@ -44,6 +44,9 @@
   <!-- > 0: smooth plans, each step's joint targets at most this far (of [-1, 1]) from the last
        (~rotate_max_action_change; 0.25 matches explore_mode:=walk's steps); 0: unconstrained -->
   <arg name="max_action_change" default="0"/>
+  <!-- the rotation cost's yaw term (~rotate_orientation_term): cosine, 1 - cos of the error (flat near
+       the goal); angle, |error| in rad (steep to the last degree) -->
+  <arg name="orientation_term" default="cosine"/>
   <!-- the exploration's random joint targets (~rotate_explore): uniform, new every step (the authors');
        hold, each draw kept 2-6 steps (longer strokes that turn the object); walk, a random walk -->
   <arg name="explore_mode" default="uniform"/>
@@ -112,6 +115,7 @@
     <param name="rotate_samples" value="$(arg samples)"/>
     <param name="rotate_warm_start" value="$(arg warm_start)"/>
     <param name="rotate_max_action_change" value="$(arg max_action_change)"/>
+    <param name="rotate_orientation_term" value="$(arg orientation_term)"/>
     <param name="rotate_explore" value="$(arg explore_mode)"/>
     <param name="rotate_threads" value="$(arg threads)"/>
     <param name="rotate_model" value="$(arg rotate_model)"/>

@@ -12,9 +12,13 @@
 # EXPLORE_MODE=hold keeps each random draw of the exploration 2-6 steps (default uniform: new every step);
 # MAX_ACTION_CHANGE=0.25 plans smooth sequences, each step's joint targets at most that far from
 # the last (default 0: unconstrained; 0.25 is the walk exploration's largest step);
+# ORIENTATION_TERM=angle costs the yaw error as |error| (default cosine: 1 - cos, flat near the goal);
 # CAMERA_POSE=tilted renders from config/cameras/tilted.yaml (default: straight above);
 # RUN_SUFFIX=_x keeps the run in real_inhand_runs/<object>_x and its rows in
 # docs/results/real_inhand_<object>_x.csv (default: the main runs and real_inhand.csv);
+# EXPLORATION_FROM=name starts a new run from run <object>name's exploration (its explore bags,
+# joint hand model and exploration counters: they do not depend on the planner), so only the
+# online phase and the evaluation run (e.g. EXPLORATION_FROM= RUN_SUFFIX=_again: the main run's);
 # EVALUATION=name evaluates the run's model again under that name (e.g. with other planner
 # settings: WARM_START, MAX_ACTION_CHANGE; EVAL_TARGETS=30 for more targets), rows in
 # docs/results/real_inhand_<object><suffix>@<name>.csv.
@@ -30,12 +34,28 @@ for object in "${objects[@]}"; do
   csv="$PWD/docs/results/real_inhand.csv"
   [ -z "$suffix" ] || csv="$PWD/docs/results/real_inhand_${object}${suffix}.csv"
   [ -z "${EVALUATION:-}" ] || csv="$PWD/docs/results/real_inhand_${object}${suffix}@${EVALUATION}.csv"
+  run="docs/results/real_inhand_runs/$object$suffix"
+  if [ -n "${EXPLORATION_FROM+set}" ] && [ ! -e "$run" ]; then
+    from="docs/results/real_inhand_runs/$object$EXPLORATION_FROM"
+    [ "$from" != "$run" ] || { echo "EXPLORATION_FROM names the run itself ($run): set RUN_SUFFIX" >&2; exit 2; }
+    [ -f "$from/progress.json" ] && [ -f "$from/hand_model.modex" ] ||
+      { echo "EXPLORATION_FROM: $from has no finished exploration (progress.json, hand_model.modex)" >&2; exit 2; }
+    mkdir -p "$run.partial"
+    cp "$from"/explore_*.bag "$from/hand_model.modex" "$run.partial/"
+    python3 -c 'import json, sys
+p = json.load(open(sys.argv[1]))
+keep = ("object", "explore_episodes", "explore_steps", "explore_transitions")
+json.dump({k: p[k] for k in keep if k in p}, open(sys.argv[2], "w"), indent=1)' "$from/progress.json" "$run.partial/progress.json"
+    mv "$run.partial" "$run"
+    echo "== $object: exploration copied from $from"
+  fi
   roslaunch modex real_inhand.launch emulated:=true object:="$object" \
-    run_dir:="$PWD/docs/results/real_inhand_runs/$object$suffix" csv:="$csv" camera_pose:="${CAMERA_POSE:-}" \
+    run_dir:="$PWD/$run" csv:="$csv" camera_pose:="${CAMERA_POSE:-}" \
     explore_seconds:="${EXPLORE_SECONDS:-1200}" online_seconds:="${ONLINE_SECONDS:-1800}" \
     eval_targets:="${EVAL_TARGETS:-10}" rollout_steps:=100 iteration_rollouts:=20 object_epochs:=20 \
     warm_start:="${WARM_START:-false}" explore_mode:="${EXPLORE_MODE:-uniform}" \
-    max_action_change:="${MAX_ACTION_CHANGE:-0}" evaluation:="${EVALUATION:-}"
+    max_action_change:="${MAX_ACTION_CHANGE:-0}" orientation_term:="${ORIENTATION_TERM:-cosine}" \
+    evaluation:="${EVALUATION:-}"
   echo "== $object: $(( ($(date +%s) - start) / 60 )) min of wall time"
   [[ " ${tables[*]} " == *" $csv "* ]] || tables+=("$csv")
 done

@@ -270,6 +270,31 @@ TEST(RotationPlan, CostRewardsTurningToTheGoalAndPenalisesPushingTheObjectOut) {
   expectError([&] { plan::RotationCost(NAN, 0.5, 0.5); }, "not finite");
 }
 
+// ~rotate_orientation_term angle / rotate-sim --orientation-term angle: the yaw error costs
+// |error| in rad, whatever the scale of the predicted (cos, sin), across the wrap at +-pi.
+TEST(RotationPlan, TheAngleTermCostsTheYawErrorInRadians) {
+  const double g = 0.98;
+  RotationCostConfig cfg;
+  cfg.orientation_term = orientationTermNamed("angle");
+  EXPECT_STREQ(orientationTermName(cfg.orientation_term), "angle");
+  EXPECT_STREQ(orientationTermName(orientationTermNamed("cosine")), "cosine");
+  const double goal = 3.0;  // near +pi: a yaw of -3.0 is 0.28 rad away, not 6.0
+  plan::RotationCost cost(goal, 0.5, 0.5, cfg);
+  torch::Tensor traj = torch::zeros({4, 2, 16});
+  traj.slice(2, 12, 14).fill_(0.5f);
+  const double yaws[4] = {goal, goal - 0.05, -3.0, goal - M_PI / 2}, scales[4] = {1.3, 0.7, 1.0, 2.0};
+  const double errors[4] = {0.0, 0.05, 2 * M_PI - 6.0, M_PI / 2};
+  for (int i = 0; i < 4; ++i) {
+    traj.select(0, i).select(1, 14).fill_(static_cast<float>(scales[i] * std::cos(yaws[i])));
+    traj.select(0, i).select(1, 15).fill_(static_cast<float>(scales[i] * std::sin(yaws[i])));
+  }
+  const torch::Tensor c = cost.evaluate(traj, torch::zeros({4, 2, 12}));
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(c[i].item<double>(), errors[i] * (1 + g), 1e-4) << "yaw " << yaws[i];
+  // 3 degrees off: the angle term costs 37 times the cosine's
+  EXPECT_NEAR(c[1].item<double>() / (1 + g), 0.05, 1e-5);
+  expectError([] { orientationTermNamed("quadratic"); }, "known: cosine, angle");
+}
+
 // SIM+CEM's keepTagInSight (rotate-sim --keep-tag-in-sight): a rollout step after which
 // the camera could not see the tag reads as the object out of the image, so the cost
 // counts it lost; without it, or with the tag in view, the states are the true ones.
@@ -298,9 +323,12 @@ TEST(RotationSimDynamics, AHiddenTagReadsAsLostOnlyWhenAsked) {
 
 namespace {
 // A known XHAND system for the planner: the joints reach their targets in a step and the
-// yaw turns 0.1 rad per unit of the first target. Remembers the actions it was rolled out with.
+// yaw turns 0.1 rad per unit of the first target; with uv_shift > 0 that target also pushes
+// the object across the image (u grows by uv_shift |target| a step), as turning a real one does.
+// Remembers the actions it was rolled out with.
 class TurnByFirstTarget : public plan::Dynamics {
  public:
+  explicit TurnByFirstTarget(double uv_shift = 0) : uv_shift(uv_shift) {}
   int stateDim() const override { return kRotationStateDim; }
   int actionDim() const override { return kRotationHandDim; }
   void rollout(const torch::Tensor& start, const torch::Tensor& actions, torch::Tensor* traj) override {
@@ -308,20 +336,54 @@ class TurnByFirstTarget : public plan::Dynamics {
     const int64_t n = actions.size(0), h = actions.size(1);
     *traj = torch::empty({n, h, kRotationStateDim});
     for (int64_t i = 0; i < n; ++i) {
-      double yaw = std::atan2(start[15].item<double>(), start[14].item<double>());
+      double yaw = std::atan2(start[15].item<double>(), start[14].item<double>()), u = start[12].item<double>();
       for (int64_t t = 0; t < h; ++t) {
         traj->select(0, i).select(0, t).slice(0, 0, 12).copy_(actions[i][t]);
         yaw += 0.1 * actions[i][t][0].item<double>();
-        traj->select(0, i).select(0, t)[12] = 0.5;
+        u += uv_shift * std::abs(actions[i][t][0].item<double>());
+        traj->select(0, i).select(0, t)[12] = u;
         traj->select(0, i).select(0, t)[13] = 0.5;
         traj->select(0, i).select(0, t)[14] = std::cos(yaw);
         traj->select(0, i).select(0, t)[15] = std::sin(yaw);
       }
     }
   }
+  double uv_shift;
   torch::Tensor seen;
 };
+
+// The yaw after `steps` MPC steps towards `target` rad on TurnByFirstTarget(uv_shift).
+double turnedBy(OrientationTerm term, double target, double uv_shift, int steps, std::uint64_t seed = 0) {
+  plan::PlannerConfig cfg = plan::inhandPlannerConfig();
+  cfg.samples = 200;
+  cfg.seed = seed;
+  plan::InHandMpc mpc(std::make_unique<TurnByFirstTarget>(uv_shift), cfg);
+  RotationCostConfig cost_cfg;
+  cost_cfg.orientation_term = term;
+  plan::RotationCost cost(target, 0.5, 0.5, cost_cfg);
+  double yaw = 0, u = 0.5;
+  for (int step = 0; step < steps; ++step) {
+    const Eigen::VectorXd a = mpc.act(rotationState(Eigen::VectorXd::Zero(12), u, 0.5, yaw), cost);
+    yaw += 0.1 * a[0];
+    u += uv_shift * std::abs(a[0]);
+  }
+  return yaw;
+}
 }  // namespace
+
+// Why the angle term exists: when turning also shifts the object in the image (the position
+// term's cost), 1 - cos of a small error is too flat to pay for the turn, and the planner
+// stops 4-6 degrees short; |error| turns it to within the paper's 3 degrees. Measured over
+// planner seeds 0-5: the angle term ends 0.002-0.006 rad off, the cosine term 0.071-0.109.
+TEST(RotationPlan, TheAngleTermTurnsToASmallTargetThatTheCosineTermLeaves) {
+  const double target = 0.15;  // 8.6 degrees, the size of the cube's small targets
+  const double by_angle = turnedBy(OrientationTerm::kAngle, target, 0.03, 15);
+  const double by_cosine = turnedBy(OrientationTerm::kCosine, target, 0.03, 15);
+  std::printf("[ angle    ] towards %.3f rad in 15 steps: angle term %.3f (|error| %.3f < %.3f), cosine term %.3f\n",
+              target, by_angle, std::abs(by_angle - target), kRotationSuccessRad, by_cosine);
+  EXPECT_LT(std::abs(by_angle - target), kRotationSuccessRad);
+  EXPECT_GT(std::abs(by_cosine - target), kRotationSuccessRad) << "the cosine term reached it too: the test's system no longer shows the flat minimum";
+}
 
 // ~rotate_max_action_change / rotate-sim --max-action-change: every rolled-out and every
 // executed action is within the limit of the one before it (the first of the last executed,

@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "modex/core/error.h"
+#include "modex/core/input_checks.h"
 
 namespace modex {
 
@@ -63,6 +64,16 @@ void RotationCostConfig::validate() const {
   require(std::isfinite(position_weight) && position_weight >= 0, "position_weight must be >= 0");
   require(std::isfinite(drop_weight) && drop_weight >= 0, "drop_weight must be >= 0");
   require(std::isfinite(drop_distance) && drop_distance > 0, "drop_distance must be > 0");
+}
+
+OrientationTerm orientationTermNamed(const std::string& name) {
+  if (name == "cosine") return OrientationTerm::kCosine;
+  if (name == "angle") return OrientationTerm::kAngle;
+  throw Error("rotation cost: unknown orientation term " + quotedValue(name) + " (known: cosine, angle)");
+}
+
+const char* orientationTermName(OrientationTerm term) {
+  return term == OrientationTerm::kAngle ? "angle" : "cosine";
 }
 
 std::string trackedStateProblem(bool visible, double age_s, double max_age_s, double u, double v, double yaw) {

@@ -95,6 +95,20 @@ plan::InHandMpc& RotateService::mpc() {
   return *mpc_;
 }
 
+RotationCostConfig RotateService::costParams() const {
+  // ~rotate_orientation_term: cosine (1 - cos of the yaw error, the default) or angle (|error|);
+  // ~rotate_position_weight: the image-position term's weight (rotation_task.h)
+  RotationCostConfig cost;
+  try {
+    cost.orientation_term = orientationTermNamed(pnh_.param<std::string>("rotate_orientation_term", "cosine"));
+    cost.position_weight = pnh_.param("rotate_position_weight", cost.position_weight);
+    cost.validate();
+  } catch (const Error& e) {
+    throw Error(std::string("~rotate_orientation_term / ~rotate_position_weight: ") + e.what());
+  }
+  return cost;
+}
+
 RotateService::Seen RotateService::observe(const ros::Time& after, bool lockstep) {
   const double max_age = pnh_.param("rotate_max_pose_age", 0.3);
   const double camera_wait = pnh_.param("rotate_camera_wait", 1.0);
@@ -218,7 +232,7 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
     jointsOf(seen.hand);
     res.start_yaw = seen.object.yaw;
     res.goal_yaw = std::remainder(seen.object.yaw + req.rotation, 2 * M_PI);
-    plan::RotationCost cost(res.goal_yaw, seen.object.u, seen.object.v);
+    plan::RotationCost cost(res.goal_yaw, seen.object.u, seen.object.v, costParams());
     const int max_steps = req.max_steps > 0 ? req.max_steps : pnh_.param("rotate_max_steps", 100);
     const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(req.timeout > 0 ? req.timeout : 1e9);
     ++episode_;  // the object pairs' episodes: one per call and one more after each gap

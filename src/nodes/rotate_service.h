@@ -46,6 +46,7 @@ class RotateService {
   void onHand(const modex::HandState::ConstPtr& msg);
   void onObject(const modex::ObjectState::ConstPtr& msg);
   plan::InHandMpc& mpc();  // loads ~rotate_model when it changed
+  RotationCostConfig costParams() const;  // ~rotate_orientation_term, ~rotate_position_weight
   // The hand state newer than `after` and the tracker's latest state, waiting for
   // one taken no earlier than the hand's (lockstep: the image after the step).
   Seen observe(const ros::Time& after, bool lockstep);

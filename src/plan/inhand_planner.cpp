@@ -146,12 +146,21 @@ torch::Tensor RotationCost::evaluate(const torch::Tensor& traj, const torch::Ten
   const int64_t h = traj.size(1);
   const torch::Tensor uv = traj.slice(2, l.position_begin, l.position_begin + l.position_dim);
   const torch::Tensor cs = traj.slice(2, l.orientation_begin, l.orientation_begin + l.orientation_dim);
-  // cos(yaw - goal) of the predicted (cos, sin), normalised: a model's output is not on the circle
-  const torch::Tensor cos = (cs * goal_cs_).sum(-1) / cs.norm(2, -1).clamp_min(1e-6);
+  // the yaw error of the predicted (cos, sin), which a model does not keep on the circle:
+  // 1 - cos normalises it, atan2 ignores its scale
+  const torch::Tensor dot = (cs * goal_cs_).sum(-1);
+  torch::Tensor orientation;
+  if (cfg_.orientation_term == OrientationTerm::kAngle) {
+    // |yaw - goal| = |atan2(goal x cs, goal . cs)|: the scale of a model's (cos, sin) cancels
+    const torch::Tensor cross = cs.select(-1, 1) * goal_cs_[0] - cs.select(-1, 0) * goal_cs_[1];
+    orientation = torch::atan2(cross, dot).abs();
+  } else {
+    orientation = 1 - dot / cs.norm(2, -1).clamp_min(1e-6);
+  }
   const torch::Tensor dist = (uv - start_uv_).norm(2, -1);
   const torch::Tensor out = (dist > cfg_.drop_distance).to(torch::kFloat32);
   const torch::Tensor step =
-      cfg_.orientation_weight * (1 - cos) + cfg_.position_weight * dist + cfg_.drop_weight * out;
+      cfg_.orientation_weight * orientation + cfg_.position_weight * dist + cfg_.drop_weight * out;
   const torch::Tensor w = torch::pow(torch::full({h}, cfg_.gamma), torch::arange(h, torch::kFloat32));
   return (step * w).sum(1);
 }

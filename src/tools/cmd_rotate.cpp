@@ -1,4 +1,4 @@
-// `modex eval rotate-sim [--horizon 7] [--position-weight 2]`: the XHAND rotation planned through the scene itself
+// `modex eval rotate-sim [--horizon 7] [--position-weight 2] [--orientation-term cosine|angle]`: the XHAND rotation planned through the scene itself
 // (RotationSimDynamics, SIM+CEM): can the planner and the rotation cost turn the
 // object about its own z with a perfect model? The diagnostic beside the real loop
 // (docs/real_inhand.md), which learns its model and sees only the tracker.
@@ -43,6 +43,7 @@ int evalRotateSim(const Args& args) {
   cfg.validate(plan::Method::kFmCem);
   RotationCostConfig cost_cfg;
   cost_cfg.position_weight = args.number("position-weight", cost_cfg.position_weight);
+  cost_cfg.orientation_term = orientationTermNamed(args.get("orientation-term", "cosine"));
   cost_cfg.validate();
   auto dyn = std::make_unique<plan::RotationSimDynamics>(&scene, 50, threads);
   plan::RotationSimDynamics* sim = dyn.get();
@@ -58,9 +59,10 @@ int evalRotateSim(const Args& args) {
   if (max_change != 0) mpc.limitActionChange(max_change);  // its range named in the error
   std::printf(
       "rotation SIM+CEM, %s: CEM %d x %d x %d on %d thread(s), variance %.2f, warm start %s, position weight %.2f, "
+      "orientation term %s, "
       "a hidden tag counted as lost %s, camera at (%.3f, %.3f, %.3f), %d steps (%.1f s) a target%s\n",
       object.c_str(), samples, cfg.horizon, cfg.iterations, threads, cfg.initial_variance,
-      cfg.warm_start ? "true" : "false", cost_cfg.position_weight, keep_tag ? "true" : "false", eye.x(), eye.y(), eye.z(),
+      cfg.warm_start ? "true" : "false", cost_cfg.position_weight, orientationTermName(cost_cfg.orientation_term), keep_tag ? "true" : "false", eye.x(), eye.y(), eye.z(),
       steps, 0.1 * steps,
       max_change > 0 ? (", actions change at most " + std::to_string(max_change).substr(0, 4) + " a step").c_str() : "");
   int solved = 0;

@@ -109,6 +109,7 @@ const char* kUsage =
     "                                the in-hand study: online loop per task/method/seed, resumable; inhand.csv\n"
     "  eval rotate-sim [--object cube|orange|cylinder] [--targets 15,45,90] [--samples 200] [--steps 50] [--threads T]\n"
     "        [--horizon 7] [--iterations 3] [--variance 1] [--warm-start false] [--position-weight 2]\n"
+    "        [--orientation-term cosine|angle (the yaw error's cost: 1 - cos, or |angle| in rad)]\n"
     "        [--max-action-change 0 (> 0: smooth plans, each step's joint targets at most that far from the last)]\n"
     "        [--keep-tag-in-sight false (true: a rollout step that hides the tag costs as a drop)]\n"
     "        [--camera tilted (config/cameras/<name>.yaml or a file: the camera whose view of the tags counts;\n"

@@ -39,13 +39,22 @@ void checkRotationTarget(double rotation_rad);
 // minus its stamp; lockstep: the hand state's stamp minus its stamp).
 std::string trackedStateProblem(bool visible, double age_s, double max_age_s, double u, double v, double yaw);
 
-// Cost weights of the rotation planner: sum_t gamma^t [w_r (1 - cos(yaw_t - goal))
+// How the rotation cost scores the yaw error e = yaw_t - goal: kCosine, 1 - cos e (the
+// simulated task's reward, flat near the goal: 5 degrees off costs 0.004), or kAngle,
+// |e| in rad (as steep at 3 degrees as at 60: the small targets are worth turning to).
+enum class OrientationTerm { kCosine, kAngle };
+// "cosine" / "angle"; modex::Error naming the known ones for anything else.
+OrientationTerm orientationTermNamed(const std::string& name);
+const char* orientationTermName(OrientationTerm term);
+
+// Cost weights of the rotation planner: sum_t gamma^t [w_r term(yaw_t - goal)
 // + w_p |uv_t - uv_0| + w_d 1(|uv_t - uv_0| > drop_distance)]: turn the object,
 // keep it where it was in the image (in the hand), never push it out.
 struct RotationCostConfig {
   double gamma = 0.98;
   double orientation_weight = 1.0, position_weight = 2.0, drop_weight = 5.0;
   double drop_distance = 0.15;  // of the image width/height: ~6 cm at the default camera's 0.4 m
+  OrientationTerm orientation_term = OrientationTerm::kCosine;
   void validate() const;        // modex::Error naming the field
 };
 
