@@ -167,6 +167,17 @@ TEST_F(RotateThroughRos, BadRequestsAndAMissingModelAreRefusedAndNothingMoves) {
   EXPECT_FALSE(explore.success);
   EXPECT_NE(explore.message.find("~rotate_explore"), std::string::npos) << explore.message;
   ros::param::del("/planner/rotate_explore");
+  ros::param::set("/planner/rotate_orientation_term", std::string("quadratic"));  // the cost's: cosine, angle
+  const auto term = rotate(0, 5, true);
+  EXPECT_FALSE(term.success);
+  EXPECT_NE(term.message.find("~rotate_orientation_term"), std::string::npos) << term.message;
+  EXPECT_NE(term.message.find("known: cosine, angle"), std::string::npos) << term.message;
+  ros::param::del("/planner/rotate_orientation_term");
+  ros::param::set("/planner/rotate_position_weight", -1.0);
+  const auto weight = rotate(0, 5, true);
+  EXPECT_FALSE(weight.success);
+  EXPECT_NE(weight.message.find("position_weight must be >= 0"), std::string::npos) << weight.message;
+  ros::param::del("/planner/rotate_position_weight");
   ros::WallDuration(0.3).sleep();
   std::lock_guard<std::mutex> l(seen.m);
   EXPECT_TRUE(seen.states.empty()) << "the hand stepped for a refused request";
