@@ -31,6 +31,8 @@
   <arg name="eval_targets" default="10"/>
   <!-- a name: the run's model evaluated again under it (e.g. with other planner settings), its rows to csv -->
   <arg name="evaluation" default=""/>
+  <!-- a run folder: a new run starts from its exploration (bags, hand model, counters), only the online phase runs -->
+  <arg name="exploration_from" default=""/>
   <arg name="iteration_rollouts" default="10"/>
   <arg name="rollout_steps" default="50"/>
   <arg name="episode_steps" default="50"/>
@@ -132,6 +134,7 @@
     <param name="online_seconds" value="$(arg online_seconds)"/>
     <param name="eval_targets" value="$(arg eval_targets)"/>
     <param name="evaluation" value="$(arg evaluation)"/>
+    <param name="exploration_from" value="$(arg exploration_from)"/>
     <param name="iteration_rollouts" value="$(arg iteration_rollouts)"/>
     <param name="rollout_steps" value="$(arg rollout_steps)"/>
     <param name="episode_steps" value="$(arg episode_steps)"/>

@@ -35,27 +35,15 @@ for object in "${objects[@]}"; do
   [ -z "$suffix" ] || csv="$PWD/docs/results/real_inhand_${object}${suffix}.csv"
   [ -z "${EVALUATION:-}" ] || csv="$PWD/docs/results/real_inhand_${object}${suffix}@${EVALUATION}.csv"
   run="docs/results/real_inhand_runs/$object$suffix"
-  if [ -n "${EXPLORATION_FROM+set}" ] && [ ! -e "$run" ]; then
-    from="docs/results/real_inhand_runs/$object$EXPLORATION_FROM"
-    [ "$from" != "$run" ] || { echo "EXPLORATION_FROM names the run itself ($run): set RUN_SUFFIX" >&2; exit 2; }
-    [ -f "$from/progress.json" ] && [ -f "$from/hand_model.modex" ] ||
-      { echo "EXPLORATION_FROM: $from has no finished exploration (progress.json, hand_model.modex)" >&2; exit 2; }
-    mkdir -p "$run.partial"
-    cp "$from"/explore_*.bag "$from/hand_model.modex" "$run.partial/"
-    python3 -c 'import json, sys
-p = json.load(open(sys.argv[1]))
-keep = ("object", "explore_episodes", "explore_steps", "explore_transitions")
-json.dump({k: p[k] for k in keep if k in p}, open(sys.argv[2], "w"), indent=1)' "$from/progress.json" "$run.partial/progress.json"
-    mv "$run.partial" "$run"
-    echo "== $object: exploration copied from $from"
-  fi
+  from=""
+  [ -z "${EXPLORATION_FROM+set}" ] || from="$PWD/docs/results/real_inhand_runs/$object$EXPLORATION_FROM"
   roslaunch modex real_inhand.launch emulated:=true object:="$object" \
     run_dir:="$PWD/$run" csv:="$csv" camera_pose:="${CAMERA_POSE:-}" \
     explore_seconds:="${EXPLORE_SECONDS:-1200}" online_seconds:="${ONLINE_SECONDS:-1800}" \
     eval_targets:="${EVAL_TARGETS:-10}" rollout_steps:=100 iteration_rollouts:=20 object_epochs:=20 \
     warm_start:="${WARM_START:-false}" explore_mode:="${EXPLORE_MODE:-uniform}" \
     max_action_change:="${MAX_ACTION_CHANGE:-0}" orientation_term:="${ORIENTATION_TERM:-cosine}" \
-    evaluation:="${EVALUATION:-}"
+    evaluation:="${EVALUATION:-}" exploration_from:="$from"
   echo "== $object: $(( ($(date +%s) - start) / 60 )) min of wall time"
   [[ " ${tables[*]} " == *" $csv "* ]] || tables+=("$csv")
 done

@@ -542,6 +542,28 @@ TEST(RehearsalResume, ARunStartedAgainAfterItsLastTrainingPlansWithItsModelAndEv
   EXPECT_EQ(third.value("evaluated", 0), 1) << third.dump();
   EXPECT_EQ(rows(), 4);
   EXPECT_NE(readFile(run_dir + ".third.log").find("evaluation 'smooth'"), std::string::npos);
+
+  // a new run from this run's exploration (exploration_from:=): its bags, hand model and counters
+  // copied, no exploration episode run, the online phase and the evaluation its own
+  const std::string copy = run_dir + "_from";
+  fs::remove_all(copy);
+  ASSERT_EQ(rehearse(copy, 2, copy + ".log", "exploration_from:=" + run_dir), 0) << readFile(copy + ".log");
+  const nlohmann::json fourth = readProgress(copy);
+  for (const char* key : {"explore_episodes", "explore_steps", "explore_transitions"}) {
+    EXPECT_EQ(fourth.value(key, -1), first.value(key, -2)) << key << ": " << fourth.dump();
+  }
+  EXPECT_GT(fourth.value("rollouts", 0), 0) << fourth.dump();
+  EXPECT_EQ(fourth.value("evaluated", 0), 1) << fourth.dump();
+  EXPECT_EQ(readFile(copy + "/hand_model.modex"), readFile(run_dir + "/hand_model.modex")) << "the hand model is the source's";
+  EXPECT_EQ(readFile(copy + "/explore_0000.bag"), readFile(run_dir + "/explore_0000.bag"));
+  EXPECT_NE(readFile(copy + ".log").find("exploration of " + run_dir + " copied"), std::string::npos);
+  // a source that is not a finished run is refused naming it, and nothing is made of it
+  const std::string bad = run_dir + "_bad";
+  fs::remove_all(bad);
+  rehearse(bad, 2, bad + ".log", "exploration_from:=/nonexistent/run");  // roslaunch exits 0 when its required node ends
+  EXPECT_NE(readFile(bad + ".log").find("~exploration_from /nonexistent/run is not a rehearsal run"), std::string::npos)
+      << readFile(bad + ".log").substr(0, 3000);
+  EXPECT_FALSE(fs::exists(bad + "/progress.json"));
 }
 
 int main(int argc, char** argv) {

@@ -86,7 +86,48 @@ class Rehearsal {
     reset_ = nh_.serviceClient<modex::ResetHand>("/hand/reset");
     rotate_ = nh_.serviceClient<modex::Rotate>("/planner/rotate");
     train_ = nh_.serviceClient<modex::TrainModel>("/trainer/train");
+    // a run folder whose exploration a new run starts from (its explore bags, joint hand model
+    // and exploration counters: they do not depend on the planner), so that only the online
+    // phase and the evaluation run; ignored once this run has a progress file
+    const std::string from = pnh.param<std::string>("exploration_from", "");
+    if (!from.empty() && !fs::exists(fs::path(run_dir_) / "progress.json")) copyExploration(from);
     loadProgress();
+  }
+
+  void copyExploration(const std::string& from) {
+    const fs::path src(from), dst(run_dir_);
+    if (fs::exists(src) && fs::equivalent(src, dst)) throw Error("~exploration_from is the run itself: " + from);
+    nlohmann::json p;
+    try {
+      std::ifstream in(src / "progress.json");
+      if (!in) throw Error("no progress.json");
+      in >> p;
+    } catch (const std::exception& e) {
+      throw Error("~exploration_from " + from + " is not a rehearsal run (" + e.what() + ")");
+    }
+    if (p.value("object", std::string()) != object_) {
+      throw Error("~exploration_from " + from + " is a run of the " + p.value("object", std::string("?")) +
+                  ", not the " + object_);
+    }
+    if (p.value("explore_steps", 0) * period_ < explore_seconds_ || !fs::exists(src / "hand_model.modex")) {
+      throw Error("~exploration_from " + from + " has not finished its exploration (" +
+                  std::to_string(p.value("explore_steps", 0)) + " steps, a hand model: " +
+                  (fs::exists(src / "hand_model.modex") ? "yes" : "no") + ")");
+    }
+    int bags = 0;
+    for (const auto& e : fs::directory_iterator(src)) {
+      const std::string name = e.path().filename().string();
+      if (name.rfind("explore_", 0) == 0 && e.path().extension() == ".bag") {
+        fs::copy_file(e.path(), dst / name, fs::copy_options::overwrite_existing);
+        ++bags;
+      }
+    }
+    fs::copy_file(src / "hand_model.modex", dst / "hand_model.modex", fs::copy_options::overwrite_existing);
+    progress_ = nlohmann::json::object();
+    for (const char* key : {"explore_episodes", "explore_steps", "explore_transitions"}) progress_[key] = p[key];
+    saveProgress();  // last: a copy cut short leaves no progress file and is made again
+    ROS_INFO("rehearsal: the exploration of %s copied (%d bags, %d steps, the hand model)", from.c_str(), bags,
+             p.value("explore_steps", 0));
   }
 
   void run() {
