@@ -34,11 +34,10 @@ for object in "${objects[@]}"; do
   csv="$PWD/docs/results/real_inhand.csv"
   [ -z "$suffix" ] || csv="$PWD/docs/results/real_inhand_${object}${suffix}.csv"
   [ -z "${EVALUATION:-}" ] || csv="$PWD/docs/results/real_inhand_${object}${suffix}@${EVALUATION}.csv"
-  run="docs/results/real_inhand_runs/$object$suffix"
   from=""
   [ -z "${EXPLORATION_FROM+set}" ] || from="$PWD/docs/results/real_inhand_runs/$object$EXPLORATION_FROM"
   roslaunch modex real_inhand.launch emulated:=true object:="$object" \
-    run_dir:="$PWD/$run" csv:="$csv" camera_pose:="${CAMERA_POSE:-}" \
+    run_dir:="$PWD/docs/results/real_inhand_runs/$object$suffix" csv:="$csv" camera_pose:="${CAMERA_POSE:-}" \
     explore_seconds:="${EXPLORE_SECONDS:-1200}" online_seconds:="${ONLINE_SECONDS:-1800}" \
     eval_targets:="${EVAL_TARGETS:-10}" rollout_steps:=100 iteration_rollouts:=20 object_epochs:=20 \
     warm_start:="${WARM_START:-false}" explore_mode:="${EXPLORE_MODE:-uniform}" \

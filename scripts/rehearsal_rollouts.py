@@ -17,22 +17,21 @@ import re
 import statistics
 import sys
 
-LINE = re.compile(r"rehearsal: rollout (\d+) \(([\d.]+) of [\d.]+ min\): (.*?): yaw (\S+) -> (\S+) degrees, "
-                  r"goal (\S+), error (\S+)")
+LINE = re.compile(r"rehearsal: rollout (\d+) \([\d.]+ of [\d.]+ min\): (.*?): yaw (\S+) -> (\S+) degrees, "
+                  r"goal \S+, error (\S+)")
 
 
 def parse(path):
-    rollouts, lines = {}, {}
+    """The rollouts in order of their number (a resumed run's repeat of a number: its last line)."""
+    rollouts = {}
     with open(path, errors="replace") as f:
         for raw in f:
             m = LINE.search(raw)
-            if not m:
-                continue
-            n = int(m.group(1))
-            start, end, goal, error = (float(m.group(k)) for k in (4, 5, 6, 7))
-            rollouts[n] = {"outcome": m.group(3), "turn": end - start, "goal": goal - start, "error": error}
-            lines[n] = raw[raw.index("rehearsal: rollout"):].rstrip()
-    return [rollouts[n] for n in sorted(rollouts)], [lines[n] for n in sorted(lines)]
+            if m:
+                rollouts[int(m.group(1))] = {"outcome": m.group(2), "turn": float(m.group(4)) - float(m.group(3)),
+                                             "error": float(m.group(5)),
+                                             "line": raw[raw.index("rehearsal: rollout"):].rstrip()}
+    return [rollouts[n] for n in sorted(rollouts)]
 
 
 def summary(rows):
@@ -51,7 +50,7 @@ def main():
     a = ap.parse_args()
     if a.block < 1:
         sys.exit("--block must be >= 1")
-    rows, lines = parse(a.log)
+    rows = parse(a.log)
     if not rows:
         sys.exit(f"{a.log}: no 'rehearsal: rollout' lines")
     for b in range(0, len(rows), a.block):
@@ -59,7 +58,7 @@ def main():
     print(f"all: {summary(rows)}")
     if a.save:
         with open(a.save, "w") as f:
-            f.write("\n".join(lines) + "\n")
+            f.write("\n".join(r["line"] for r in rows) + "\n")
 
 
 if __name__ == "__main__":

@@ -109,10 +109,11 @@ class Rehearsal {
       throw Error("~exploration_from " + from + " is a run of the " + p.value("object", std::string("?")) +
                   ", not the " + object_);
     }
-    if (p.value("explore_steps", 0) * period_ < explore_seconds_ || !fs::exists(src / "hand_model.modex")) {
+    const bool has_hand_model = fs::exists(src / "hand_model.modex");
+    if (p.value("explore_steps", 0) * period_ < explore_seconds_ || !has_hand_model) {
       throw Error("~exploration_from " + from + " has not finished its exploration (" +
                   std::to_string(p.value("explore_steps", 0)) + " steps, a hand model: " +
-                  (fs::exists(src / "hand_model.modex") ? "yes" : "no") + ")");
+                  (has_hand_model ? "yes" : "no") + ")");
     }
     int bags = 0;
     for (const auto& e : fs::directory_iterator(src)) {
