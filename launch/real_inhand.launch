@@ -49,6 +49,10 @@
   <!-- the rotation cost's yaw term (~rotate_orientation_term): cosine, 1 - cos of the error (flat near
        the goal); angle, |error| in rad (steep to the last degree) -->
   <arg name="orientation_term" default="cosine"/>
+  <!-- the call stops once the tracker reads the yaw within this many degrees of the target
+       (~rotate_stop_deg, (0, 3]); success is within 3 either way: 2 leaves a margin for the
+       tracker's own error, so that the tracker and the truth agree at the border -->
+  <arg name="stop_deg" default="3"/>
   <!-- the exploration's random joint targets (~rotate_explore): uniform, new every step (the authors');
        hold, each draw kept 2-6 steps (longer strokes that turn the object); walk, a random walk -->
   <arg name="explore_mode" default="uniform"/>
@@ -118,6 +122,7 @@
     <param name="rotate_warm_start" value="$(arg warm_start)"/>
     <param name="rotate_max_action_change" value="$(arg max_action_change)"/>
     <param name="rotate_orientation_term" value="$(arg orientation_term)"/>
+    <param name="rotate_stop_deg" value="$(arg stop_deg)"/>
     <param name="rotate_explore" value="$(arg explore_mode)"/>
     <param name="rotate_threads" value="$(arg threads)"/>
     <param name="rotate_model" value="$(arg rotate_model)"/>

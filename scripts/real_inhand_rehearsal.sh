@@ -13,6 +13,8 @@
 # MAX_ACTION_CHANGE=0.25 plans smooth sequences, each step's joint targets at most that far from
 # the last (default 0: unconstrained; 0.25 is the walk exploration's largest step);
 # ORIENTATION_TERM=angle costs the yaw error as |error| (default cosine: 1 - cos, flat near the goal);
+# STOP_DEG=2 ends each rotation once the tracker reads it within 2 degrees (default 3, the success
+# border: a trial stopped there may be just outside it in truth);
 # CAMERA_POSE=tilted renders from config/cameras/tilted.yaml (default: straight above);
 # RUN_SUFFIX=_x keeps the run in real_inhand_runs/<object>_x and its rows in
 # docs/results/real_inhand_<object>_x.csv (default: the main runs and real_inhand.csv);
@@ -42,6 +44,7 @@ for object in "${objects[@]}"; do
     eval_targets:="${EVAL_TARGETS:-10}" rollout_steps:=100 iteration_rollouts:=20 object_epochs:=20 \
     warm_start:="${WARM_START:-false}" explore_mode:="${EXPLORE_MODE:-uniform}" \
     max_action_change:="${MAX_ACTION_CHANGE:-0}" orientation_term:="${ORIENTATION_TERM:-cosine}" \
+    stop_deg:="${STOP_DEG:-3}" \
     evaluation:="${EVALUATION:-}" exploration_from:="$from"
   echo "== $object: $(( ($(date +%s) - start) / 60 )) min of wall time"
   [[ " ${tables[*]} " == *" $csv "* ]] || tables+=("$csv")

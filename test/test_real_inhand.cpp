@@ -307,6 +307,29 @@ TEST_F(RotateThroughRos, ExplorationDataTrainTheModelsAndALostTagMakesThePlanner
   EXPECT_EQ(planned.step_ms.size(), 8u);
   EXPECT_NEAR(planned.goal_yaw, std::remainder(planned.start_yaw + 0.6, 2 * M_PI), 1e-9);
 
+  // ~rotate_stop_deg: a 2-degree target is solved where it starts under the default 3-degree
+  // stop; a 1-degree stop makes the planner act on it, and success stays 3 degrees
+  reset(10);
+  const auto at_start = rotate(2.0 * M_PI / 180, 4, false, 3);
+  ASSERT_TRUE(at_start.success) << at_start.message;
+  EXPECT_EQ(at_start.steps, 0) << at_start.message;
+  EXPECT_TRUE(at_start.solved) << at_start.message;
+  ros::param::set("/planner/rotate_stop_deg", 1.0);
+  reset(10);
+  const auto tighter = rotate(2.0 * M_PI / 180, 4, false, 3);
+  ASSERT_TRUE(tighter.success) << tighter.message;
+  EXPECT_GE(tighter.steps, 1) << "stopped at 2 degrees under a 1-degree stop: " << tighter.message;
+  EXPECT_EQ(tighter.solved, std::abs(tighter.final_error) <= 3.0 * M_PI / 180) << tighter.message;
+  for (double bad_stop : {0.0, -1.0, 3.5}) {
+    ros::param::set("/planner/rotate_stop_deg", bad_stop);
+    const auto refused = rotate(0.6, 8, false, 3);
+    EXPECT_FALSE(refused.success) << bad_stop;
+    EXPECT_NE(refused.message.find("~rotate_stop_deg"), std::string::npos) << refused.message;
+    EXPECT_NE(refused.message.find("(0, 3]"), std::string::npos) << refused.message;
+    EXPECT_EQ(refused.steps, 0);
+  }
+  ros::param::del("/planner/rotate_stop_deg");
+
   // A model written again to the same path (the rehearsal retrains its object model to one file
   // every iteration) is the one the next call plans with: here the file replaced, as the trainer
   // replaces it, by the hand model, which ~rotate must then refuse naming the file.

@@ -188,12 +188,20 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
   res.success = false;
   const int max_held = pnh_.param("rotate_max_held", 20);
   const double period = pnh_.param("rotate_period", 0.1);  // the XHAND's 10 Hz
+  // ~rotate_stop_deg: the call ends once the tracker reads the yaw within this of the goal.
+  // Success stays the paper's 3 degrees; a tighter stop leaves a margin for the tracker's own
+  // error (about 1 degree), so that a trial it calls solved is solved in truth too.
+  const double stop_deg = pnh_.param("rotate_stop_deg", 3.0);
   // the whole request first: nothing moves for a bad one
   try {
     checkRotationTarget(req.rotation);
     checkStepsAndTimeout(req.max_steps, req.timeout, "~rotate_max_steps");
     if (max_held < 1 || !std::isfinite(period) || period <= 0 || period > 10) {
       throw Error("~rotate_max_held must be >= 1 and ~rotate_period in (0, 10] s");
+    }
+    if (!(stop_deg > 0 && stop_deg <= 3)) {
+      throw Error("~rotate_stop_deg is " + number(stop_deg) +
+                  ": it must be in (0, 3] degrees (the call stops within it; success is within 3)");
     }
   } catch (const std::exception& e) {
     res.message = e.what();
@@ -254,7 +262,7 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
     while (true) {
       if (seen.fresh) last_yaw = seen.object.yaw;
       const double error = angleDifference(last_yaw, res.goal_yaw);
-      if (!req.random_actions && seen.fresh && std::abs(error) <= kRotationSuccessRad) { why = "solved"; break; }
+      if (!req.random_actions && seen.fresh && std::abs(error) <= stop_deg * M_PI / 180) { why = "solved"; break; }
       if (res.steps >= max_steps) break;
       if (held_run >= max_held) { why = "held " + std::to_string(held_run) + " steps in a row (" + seen.why + ")"; break; }
       if (*stop_) { why = "stopped by ~stop"; break; }
