@@ -199,9 +199,10 @@ bool RotateService::onRotate(modex::Rotate::Request& req, modex::Rotate::Respons
     if (max_held < 1 || !std::isfinite(period) || period <= 0 || period > 10) {
       throw Error("~rotate_max_held must be >= 1 and ~rotate_period in (0, 10] s");
     }
-    if (!(stop_deg > 0 && stop_deg <= 3)) {
-      throw Error("~rotate_stop_deg is " + number(stop_deg) +
-                  ": it must be in (0, 3] degrees (the call stops within it; success is within 3)");
+    if (!(stop_deg > 0 && stop_deg * M_PI / 180 <= kRotationSuccessRad * (1 + 1e-12))) {
+      const std::string success = number(degrees(kRotationSuccessRad));
+      throw Error("~rotate_stop_deg is " + number(stop_deg) + ": it must be in (0, " + success +
+                  "] degrees (the call stops within it; success is within " + success + ")");
     }
   } catch (const std::exception& e) {
     res.message = e.what();
