@@ -30,17 +30,20 @@ def compare(rows, a, b, past, task):
         iteration and a half: a seed stopped early does not stand in with its last row)."""
         rows_at = [min(run, key=lambda x: abs(x[0] - t)) for run in runs.values()]
         rows_at = [r for r in rows_at if abs(r[0] - t) <= 2500]
-        return sum(r[1] for r in rows_at) / len(rows_at), len(rows_at)
+        return (sum(r[1] for r in rows_at) / len(rows_at) if rows_at else 0.0), len(rows_at)
     print("| transitions (%s seed %s) | %s (mean of %d seeds) | %s (mean of %d seeds) |" % (b, min(sb), a, len(sa), b, len(sb)))
     print("|---|---|---|")
     tally = {"ahead": 0, "level": 0, "behind": 0}
     label = lambda m, n, total: "%.3f" % m if n == total else "%.3f (%d seeds)" % (m, n)
     for t in grid:
         (ma, na), (mb, nb) = near(sa, t), near(sb, t)
+        if na == 0:  # no seed of a reached this count (b's first seed always has)
+            print("| %d | none yet | %s |" % (t, label(mb, nb, len(sb))))
+            continue
         tally["ahead" if ma > mb + 1e-9 else "behind" if ma < mb - 1e-9 else "level"] += 1
         print("| %d | %s | %s |" % (t, label(ma, na, len(sa)), label(mb, nb, len(sb))))
     print("\n%s ahead of %s at %d of %d counts past %d, level at %d, behind at %d" % (
-        a, b, tally["ahead"], len(grid), past, tally["level"], tally["behind"]))
+        a, b, tally["ahead"], sum(tally.values()), past, tally["level"], tally["behind"]))
 
 
 args = sys.argv[1:]

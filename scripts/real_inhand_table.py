@@ -25,8 +25,8 @@ def main(path, first=None):
     for (obj, method, online), rows in groups.items():
         tracker = sum(int(r["success_tracker"]) for r in rows)
         truth = sum(int(r["success_truth"]) for r in rows)
-        agree = sum(r["success_tracker"] == r["success_truth"] for r in rows)
-        agree = "yes" if agree == len(rows) else f"{agree} of {len(rows)} trials"
+        agreeing = sum(r["success_tracker"] == r["success_truth"] for r in rows)
+        agree = "yes" if agreeing == len(rows) else f"{agreeing} of {len(rows)} trials"
         print(f"| {obj} | {method} | {rows[0]['explore_minutes']} | {online} | {tracker} / {len(rows)} | "
               f"{truth} / {len(rows)} | {agree} | {PAPER.get(obj, '')} |")
 
